@@ -1,0 +1,46 @@
+# One venv, one install step; every target below builds on `install` and is
+# quick when nothing changed (the stamp tracks pyproject.toml).
+PY      ?= python3
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+# The CPU build of torch lies on this machine's disk; point pip at it so that
+# no CUDA build is downloaded.
+WHEELS  := $(wildcard /opt/wheels)
+PIPOPTS := $(if $(WHEELS),--find-links $(WHEELS),)
+
+.PHONY: install studio test test-slow test-browser browser lint bench-compile bench-genome bench-kit bench-studio
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check $(PIPOPTS) "torch==2.13.0"
+	$(BIN)/pip install --quiet --disable-pip-version-check $(PIPOPTS) -e ".[test]"
+	touch $(STAMP)
+
+studio: install
+	$(BIN)/morpho studio
+
+test: install
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q
+
+test-slow: install
+	$(BIN)/python -m pytest -q -m slow
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench-compile: install
+	$(BIN)/python benchmarks/bench_compile.py
+
+bench-genome: install
+	$(BIN)/python benchmarks/bench_genome.py
+
+bench-kit: install
+	$(BIN)/python benchmarks/bench_kit.py
+
+bench-studio: install
+	$(BIN)/python benchmarks/bench_studio.py

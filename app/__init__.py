@@ -1,0 +1,1 @@
+"""Entry points: the ``morpho`` CLI and the launcher that wires the studio together."""
