@@ -148,8 +148,12 @@ def _root_primitives(design: Design, skel: Skeleton) -> list[Primitive]:
             * (design.spokes[i].web_radius + design.spokes[j].web_radius)
             * min(design.spokes[i].radius_m, design.spokes[j].radius_m)
         )
-        prims.append(ThickTriangle.make(si.foot_m, pi_, pj_, half))
-        prims.append(ThickTriangle.make(si.foot_m, pj_, sj.foot_m, half))
+        # Coincident spokes make a degenerate (zero-area) web: nothing to build.
+        prims.extend(
+            ThickTriangle.make(*tri, half)
+            for tri in ((si.foot_m, pi_, pj_), (si.foot_m, pj_, sj.foot_m))
+            if np.linalg.norm(np.cross(tri[1] - tri[0], tri[2] - tri[0])) > 1e-8
+        )
     return prims
 
 
