@@ -44,3 +44,9 @@ bench-kit: install
 
 bench-studio: install
 	$(BIN)/python benchmarks/bench_studio.py
+
+browser:
+	scripts/install-browser.sh
+
+test-browser: install browser
+	$(BIN)/python -m pytest -q -m browser

@@ -1,0 +1,1 @@
+"""Morphostudio's front end: the Viser design studio (:mod:`frontend.studio`)."""

@@ -1,0 +1,55 @@
+"""``morpho studio``: refuses unsafe or impossible launches with one line and exit 2."""
+
+import pytest
+
+from app.cli import main
+from app.launcher import LaunchConfig, LaunchError, check_launch, is_loopback
+
+
+@pytest.mark.parametrize("host", ["127.0.0.1", "127.3.4.5", "::1", "localhost"])
+def test_loopback_hosts(host):
+    assert is_loopback(host)
+
+
+@pytest.mark.parametrize("host", ["0.0.0.0", "192.168.1.4", "::", "example.org", ""])
+def test_other_hosts_are_not_loopback(host):
+    assert not is_loopback(host)
+
+
+def test_exposed_host_needs_a_token(monkeypatch, capsys):
+    monkeypatch.delenv("MORPHO_TOKEN", raising=False)
+    assert main(["studio", "--host", "0.0.0.0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--token" in err and "0.0.0.0" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--port", "0"], "--port must be in [1, 65535], got 0"),
+        (["--api-port", "70000"], "--api-port must be in [1, 65535], got 70000"),
+        (["--port", "9000", "--api-port", "9000"], "must differ"),
+    ],
+)
+def test_bad_ports_are_refused(argv, needle, capsys):
+    assert main(["studio", *argv]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_the_token_falls_back_to_the_environment(monkeypatch):
+    from app.cli import build_parser
+    from app.commands.studio import launch_config
+
+    monkeypatch.setenv("MORPHO_TOKEN", "from-env")
+    args = build_parser().parse_args(["studio", "--host", "0.0.0.0", "--port", "9001"])
+    cfg = launch_config(args)
+    assert (cfg.host, cfg.port, cfg.api_port, cfg.token) == ("0.0.0.0", 9001, 8000, "from-env")
+    check_launch(cfg)
+    args = build_parser().parse_args(["studio", "--token", "flag"])
+    assert launch_config(args).token == "flag"
+
+
+def test_a_token_allows_an_exposed_host():
+    check_launch(LaunchConfig(host="0.0.0.0", token="s3cret"))
+    with pytest.raises(LaunchError, match="--token"):
+        check_launch(LaunchConfig(host="10.0.0.2", token=""))
