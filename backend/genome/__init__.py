@@ -1,5 +1,15 @@
 """The latent genome: design tokens, grammar, geometric masking, encoder/decoder model."""
 
+from backend.genome._geometry_mask import GeometryMask as GeometryMask
+from backend.genome._geometry_mask import GeometryMaskConfig as GeometryMaskConfig
+from backend.genome._geometry_mask import segment_bound_radius_m as segment_bound_radius_m
+from backend.genome._geometry_mask import segment_segment_distance as segment_segment_distance
+from backend.genome._geometry_mask import spoke_tips as spoke_tips
+from backend.genome._grammar import GrammarBatch as GrammarBatch
+from backend.genome._grammar import GrammarError as GrammarError
+from backend.genome._grammar import accepts as accepts
+from backend.genome._grammar import allowed_next as allowed_next
+from backend.genome._grammar import sample_sequences as sample_sequences
 from backend.genome._tokens import ACTIVATION_POSITIONS as ACTIVATION_POSITIONS
 from backend.genome._tokens import BOS as BOS
 from backend.genome._tokens import EOS as EOS
@@ -12,6 +22,7 @@ from backend.genome._tokens import POSITION_BINS as POSITION_BINS
 from backend.genome._tokens import POSITION_IS_CONTROL as POSITION_IS_CONTROL
 from backend.genome._tokens import POSITION_PARAM_INDEX as POSITION_PARAM_INDEX
 from backend.genome._tokens import POSITION_SPECS as POSITION_SPECS
+from backend.genome._tokens import ROOT_START as ROOT_START
 from backend.genome._tokens import SEGMENT_STRIDE as SEGMENT_STRIDE
 from backend.genome._tokens import SEGMENTS_START as SEGMENTS_START
 from backend.genome._tokens import VALUE_OFFSET as VALUE_OFFSET

@@ -1,0 +1,458 @@
+"""Geometric masking: decode only bodies that stay in the grid and keep appendages apart.
+
+Beyond the paper (SPEC §5). While a batch of sequences is decoded, every segment is
+bounded by a *capsule*: the segment of its long axis, from its joint to its far end,
+swept by a sphere of radius :func:`segment_bound_radius_m` (the largest distance of the
+segment body or its lobe from that axis) plus ``margin_m``. A segment's tokens are masked
+so that its capsule stays inside the grid cube and clear of every capsule of the *other*
+appendages; the compiler's geometric check (``compile_design(...).geometric_valid``:
+material outside the grid, or two appendages sharing a voxel) then cannot fail, because
+material lies inside the capsules and voxel centres outside the cube are outside them.
+
+No backtracking: a bin is allowed only if the segment can still be completed. The body
+only grows with each size parameter (length, asymmetry, gain, lobe, width, depth, taper)
+and is independent of the others (hinge axis, phase, twist), so "completable" means
+"valid with every size parameter still due at its smallest bin". The pose is fixed by
+yaw and pitch: at the segment's first token all 32 × 32 (yaw, pitch) bins are checked
+with the smallest length and radius, yaw is masked to rows of that table with a valid
+entry and pitch to the entries of the chosen row; length and each radius parameter are
+then checked for their own bins. ``EXTEND`` is allowed only if some (yaw, pitch) is.
+
+Appendages yet to start must keep room: when a spoke becomes active its *reservation*
+(the first segment it could always take: straight-ish centre yaw/pitch bins, every size
+at its smallest bin) is fixed, and the activation, elevation and length tokens are masked
+so that reservations never overlap. Every later segment must also clear the reservations
+of appendages still to come, so ``NEW_APPENDAGE`` always has that reservation as a valid
+completion. The mask therefore never empties; if floating point ever made it, the
+grammar-only mask is used for that row and the event is counted (``fallbacks``).
+
+Frames and formulas follow ``backend.compiler`` (world frame at the hub centre, segment
+frame = previous · Rz(yaw) · Ry(−pitch), spoke tips and base frames as in
+``build_skeleton``); tests check them against the compiler's skeleton.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from backend.compiler import GRID_SIDE_M, GridSpec
+from backend.design import HUB_PARAMS, SEGMENT_PARAMS, SPOKE_FOOT_TO_TIP_M, SPOKE_PARAMS, ParamSpec
+from backend.genome._tokens import (
+    MAX_LEN,
+    NEW_APPENDAGE,
+    ROOT_START,
+    SEGMENT_STRIDE,
+    SEGMENTS_START,
+    VALUE_OFFSET,
+)
+
+_ROUNDING_M = 1e-9
+"""Tolerance for re-checking a capsule an earlier token already found valid."""
+_EPS_M = 1e-6
+"""Extra clearance demanded of reservations, so that a reservation taken later as a real
+segment passes the same test despite rounding."""
+
+
+@dataclass(frozen=True)
+class GeometryMaskConfig:
+    """Options of the geometric mask."""
+
+    margin_m: float = GridSpec(resolution=128).pitch_m
+    """Added to every capsule radius: covers the smooth blend between a segment's body and
+    lobe and leaves at least two margins between appendages (default one voxel at 128³)."""
+    grid_side_m: float = GRID_SIDE_M
+    """Side of the cube the body must stay inside (the compiler's grid)."""
+
+
+def _centres(spec: ParamSpec) -> np.ndarray:
+    return spec.bin_centre(np.arange(spec.bins)).astype(np.float64)
+
+
+def _seg_index(name: str) -> int:
+    return next(i for i, s in enumerate(SEGMENT_PARAMS) if s.name == name)
+
+
+def _spoke_index(name: str) -> int:
+    return next(i for i, s in enumerate(SPOKE_PARAMS) if s.name == name)
+
+
+def _hub_index(name: str) -> int:
+    return next(i for i, s in enumerate(HUB_PARAMS) if s.name == name)
+
+
+_SEG_CENTRES = [_centres(s) for s in SEGMENT_PARAMS]
+_SPOKE_CENTRES = [_centres(s) for s in SPOKE_PARAMS]
+_HUB_CENTRES = [_centres(s) for s in HUB_PARAMS]
+_YAW, _PITCH, _LENGTH = _seg_index("yaw_bend_rad"), _seg_index("pitch_bend_rad"), _seg_index("length_m")
+_RADIUS_PARAMS = ("asymmetry", "gain", "lobe", "width_m", "depth_m", "taper")
+_RADIUS_IDX = tuple(_seg_index(n) for n in _RADIUS_PARAMS)
+_AZ, _ACT, _EL, _SLEN = (_spoke_index(n) for n in ("azimuth_rad", "activation", "elevation", "length_m"))
+_ASPECT, _RING, _HUB_R = (_hub_index(n) for n in ("aspect", "ring_fraction", "radius_m"))
+_N_YAW, _N_PITCH = SEGMENT_PARAMS[_YAW].bins, SEGMENT_PARAMS[_PITCH].bins
+_N_EL, _N_SLEN = SPOKE_PARAMS[_EL].bins, SPOKE_PARAMS[_SLEN].bins
+_RESERVE_YAW_BIN = _N_YAW // 2
+"""Reservation pose: the bins whose centres are nearest zero bend (a straight-on start)."""
+_RESERVE_PITCH_BIN = _N_PITCH // 2
+
+
+def segment_bound_radius_m(
+    asymmetry: np.ndarray | float,
+    gain: np.ndarray | float,
+    lobe: np.ndarray | float,
+    width_m: np.ndarray | float,
+    depth_m: np.ndarray | float,
+    taper: np.ndarray | float,
+) -> np.ndarray:
+    """Largest distance of a segment's material (body and lobe) from its long axis, metres.
+
+    The body term is ``SegmentBody.reach_m`` (vectorised). The lobe is an ellipsoid at
+    2/3 of the length, offset from the axis by the lean ``0.15 · asymmetry · width/2`` and
+    ``0.3`` of the local half depth, with semi-axes ``lobe`` times the local half sizes; the
+    bump factor is bounded by ``1 + 0.12 gain`` (so the bound does not depend on phase).
+    The lobe stays within 0.44-0.89 of the length, inside the axis span. Every argument
+    broadcasts; the result is non-decreasing in each.
+    """
+    hw, hd = 0.5 * np.asarray(width_m, float), 0.5 * np.asarray(depth_m, float)
+    asym, taper = np.asarray(asymmetry, float), np.asarray(taper, float)
+    bump = 1.0 + 0.12 * np.asarray(gain, float)
+    big = np.maximum(hw, hd)
+    body = big * np.maximum(1.0, taper) * bump + 0.3 * asym * hw
+    scale_lobe = (1.0 + (taper - 1.0) * (2.0 / 3.0)) * bump
+    lobe_r = 0.15 * asym * hw + 0.3 * hd * scale_lobe + np.asarray(lobe, float) * big * scale_lobe
+    return np.maximum(body, lobe_r)
+
+
+def segment_segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Shortest distance between segments ``p0-p1`` and ``q0-q1`` (Ericson, RTCD §5.1.9).
+
+    Shapes: any broadcastable ``(..., 3)``; result ``(...)``. Degenerate segments are fine.
+    """
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.einsum("...i,...i->...", d1, d1)
+    e = np.einsum("...i,...i->...", d2, d2)
+    f = np.einsum("...i,...i->...", d2, r)
+    c = np.einsum("...i,...i->...", d1, r)
+    b = np.einsum("...i,...i->...", d1, d2)
+    tiny = 1e-18
+    a_s, e_s = np.maximum(a, tiny), np.maximum(e, tiny)
+    denom = a * e - b * b
+    s = np.where(
+        denom > tiny * (a_s + e_s), np.clip((b * f - c * e) / np.maximum(denom, tiny), 0.0, 1.0), 0.0
+    )
+    t = (b * s + f) / e_s
+    s = np.where(t < 0.0, np.clip(-c / a_s, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a_s, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    s = np.where(a <= tiny, 0.0, s)
+    t = np.where(e <= tiny, 0.0, t)
+    d = (p0 + s[..., None] * d1) - (q0 + t[..., None] * d2)
+    return np.sqrt(np.einsum("...i,...i->...", d, d))
+
+
+def spoke_tips(
+    aspect: np.ndarray,
+    ring_fraction: np.ndarray,
+    radius_m: np.ndarray,
+    azimuth_rad: np.ndarray,
+    elevation: np.ndarray,
+    length_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Spoke tips and appendage base frames, as ``build_skeleton`` places them, vectorised.
+
+    Arguments broadcast to a common shape S; returns ``tip_m`` (S, 3) in the world frame
+    and ``R_world_base`` (S, 3, 3) (columns: along the spoke, side, face).
+    """
+    aspect, ring, rad, phi, el, length = np.broadcast_arrays(
+        *(np.asarray(x, float) for x in (aspect, ring_fraction, radius_m, azimuth_rad, elevation, length_m))
+    )
+    foot = np.stack(
+        [ring * rad * aspect * np.cos(phi), ring * rad * np.sin(phi), np.zeros_like(phi)], axis=-1
+    )
+    sn = np.clip(el, -1.0, 1.0)
+    cs = np.sqrt(np.maximum(0.0, 1.0 - sn * sn))
+    d = np.stack([cs * np.cos(phi), cs * np.sin(phi), sn], axis=-1)
+    fd = np.einsum("...i,...i->...", foot, d)
+    disc = fd * fd - np.einsum("...i,...i->...", foot, foot) + length * length
+    s = np.where(disc >= 0, -fd + np.sqrt(np.maximum(disc, 0.0)), -fd)
+    s = np.clip(s, *SPOKE_FOOT_TO_TIP_M)
+    tip = foot + s[..., None] * d
+    side = np.stack([-d[..., 1], d[..., 0], np.zeros_like(phi)], axis=-1)  # +z × d
+    n = np.linalg.norm(side, axis=-1, keepdims=True)
+    side = np.where(n > 1e-6, side / np.maximum(n, 1e-12), np.array([0.0, 1.0, 0.0]))
+    face = np.cross(d, side)
+    return tip, np.stack([d, side, face], axis=-1)
+
+
+def _bend_matrices(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """Rz(yaw) · Ry(−pitch), shape (..., 3, 3)."""
+    cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    z = np.zeros_like(cy)
+    rz = np.stack([np.stack([cy, -sy, z], -1), np.stack([sy, cy, z], -1), np.stack([z, z, z + 1], -1)], -2)
+    ry = np.stack([np.stack([cp, z, -sp], -1), np.stack([z, z + 1, z], -1), np.stack([sp, z, cp], -1)], -2)
+    return rz @ ry
+
+
+_MIN_RADIUS_ARGS = {n: _SEG_CENTRES[_seg_index(n)][0] for n in _RADIUS_PARAMS}
+_RHO_MIN = float(segment_bound_radius_m(**_MIN_RADIUS_ARGS))
+_LEN_MIN = float(_SEG_CENTRES[_LENGTH][0])
+_YP = np.stack(np.meshgrid(_SEG_CENTRES[_YAW], _SEG_CENTRES[_PITCH], indexing="ij"), -1)
+_U_DIR = _bend_matrices(_YP[..., 0], _YP[..., 1])[..., :, 0]
+"""(32, 32, 3): the bent segment's x axis in the previous frame for every (yaw, pitch) bin."""
+_RESERVE_BEND = _bend_matrices(
+    np.float64(_SEG_CENTRES[_YAW][_RESERVE_YAW_BIN]), np.float64(_SEG_CENTRES[_PITCH][_RESERVE_PITCH_BIN])
+)
+_N_SEG_MAX = (MAX_LEN - 1 - SEGMENTS_START) // SEGMENT_STRIDE
+
+
+class GeometryMask:
+    """Batch state of the geometric mask; driven by :class:`~backend.genome.GrammarBatch`.
+
+    All rows advance in lockstep (one position per step). ``restrict(pos, allowed)``
+    narrows the grammar's mask (B, VOCAB_SIZE) in place; ``advance(pos, tokens, live)``
+    records the tokens just taken.
+    """
+
+    def __init__(self, batch_size: int, config: GeometryMaskConfig | None = None) -> None:
+        self.config = config or GeometryMaskConfig()
+        B = batch_size
+        self._margin = float(self.config.margin_m)
+        self._half = 0.5 * float(self.config.grid_side_m)
+        self.hub = np.zeros((B, len(HUB_PARAMS)))
+        self.spoke = np.zeros((B, 5, len(SPOKE_PARAMS)))
+        self.spoke_bins = np.zeros((B, 5, len(SPOKE_PARAMS)), dtype=np.int64)
+        self.bins = np.zeros((B, len(SEGMENT_PARAMS)), dtype=np.int64)
+        self.active = np.zeros((B, 5), dtype=bool)
+        self.tip = np.zeros((B, 5, 3))
+        self.R_base = np.tile(np.eye(3), (B, 5, 1, 1))
+        self.res_p0 = np.zeros((B, 5, 3))
+        self.res_p1 = np.zeros((B, 5, 3))
+        self.seg_p0 = np.zeros((B, _N_SEG_MAX, 3))
+        self.seg_p1 = np.zeros((B, _N_SEG_MAX, 3))
+        self.seg_rho = np.zeros((B, _N_SEG_MAX))
+        self.seg_app = np.full((B, _N_SEG_MAX), -1, dtype=np.int64)
+        self.n_segs = np.zeros(B, dtype=np.int64)
+        self.app = np.full(B, -1, dtype=np.int64)
+        self.app_spoke = np.full(B, -1, dtype=np.int64)
+        self.R_prev = np.tile(np.eye(3), (B, 1, 1))
+        self.joint = np.zeros((B, 3))
+        self.R_cur = np.tile(np.eye(3), (B, 1, 1))
+        self.end = np.zeros((B, 3))
+        self.clearance = np.zeros(B)
+        self.root_table = np.ones((B, _N_EL, _N_SLEN), dtype=bool)
+        self.dir_table = np.ones((B, _N_YAW, _N_PITCH), dtype=bool)
+        self.ext_table = np.ones((B, _N_YAW, _N_PITCH), dtype=bool)
+        self.fallbacks = np.zeros(B, dtype=np.int64)
+        """Per row: steps where the geometric mask left no token and the grammar's was used."""
+
+    # ----- obstacles -----------------------------------------------------------------------
+    def _obstacles(self, app: np.ndarray, spoke: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Capsules a segment of appendage ``app`` (on spoke ``spoke``) must clear.
+
+        Returns p0, p1 (B, O, 3) and effective radii (B, O) (+inf radius = no obstacle
+        replaced by a far-away dummy). Obstacles: placed segments of other appendages and
+        reservations of active spokes after ``spoke`` (appendages still to start).
+        """
+        seg_on = (self.seg_app >= 0) & (self.seg_app != app[:, None])
+        res_on = self.active & (np.arange(5)[None, :] > spoke[:, None])
+        p0 = np.concatenate([self.seg_p0, self.res_p0], axis=1)
+        p1 = np.concatenate([self.seg_p1, self.res_p1], axis=1)
+        rho = np.concatenate(
+            [self.seg_rho + self._margin, np.full((len(app), 5), _RHO_MIN + self._margin + _EPS_M)], axis=1
+        )
+        on = np.concatenate([seg_on, res_on], axis=1)
+        keep = np.flatnonzero(on.any(axis=0))
+        return p0[:, keep], p1[:, keep], np.where(on[:, keep], rho[:, keep], -np.inf)
+
+    def _grid_slack(self, *points: np.ndarray) -> np.ndarray:
+        """Smallest distance from the points to the cube's faces (negative: outside)."""
+        return np.min([self._half - np.abs(p).max(axis=-1) for p in points], axis=0)
+
+    def _capsule_ok(
+        self, q0: np.ndarray, q1: np.ndarray, rho_eff: float | np.ndarray, obstacles, *, slack: float = 0.0
+    ) -> np.ndarray:
+        """Do capsules (B, C..., 3) of radius ``rho_eff`` clear the grid and the obstacles?
+
+        ``slack`` (metres, ~1e-9) lets a later check of the same capsule pass despite a
+        different rounding order, so a completion an earlier token promised stays allowed.
+        """
+        p0, p1, orho = obstacles
+        rho_eff = np.asarray(rho_eff) - slack
+        ok = self._grid_slack(q0, q1) >= rho_eff
+        if p0.shape[1] == 0:
+            return ok
+        extra = q0.ndim - 2
+        shp = (p0.shape[0],) + (1,) * extra + p0.shape[1:]
+        d = segment_segment_distance(q0[..., None, :], q1[..., None, :], p0.reshape(shp), p1.reshape(shp))
+        need = rho_eff[..., None] + orho.reshape(shp[:-1])
+        return ok & np.all(d >= need, axis=-1)
+
+    def _direction_table(self, R_prev: np.ndarray, joint: np.ndarray, obstacles) -> np.ndarray:
+        """(B, 32, 32): is (yaw, pitch) valid with the smallest length and radius?"""
+        dirs = np.einsum("bij,ypj->bypi", R_prev, _U_DIR)
+        q0 = np.broadcast_to(joint[:, None, None, :], dirs.shape)
+        q1 = joint[:, None, None, :] + _LEN_MIN * dirs
+        return self._capsule_ok(q0, q1, _RHO_MIN + self._margin, obstacles)
+
+    # ----- masking --------------------------------------------------------------------------
+    def restrict(self, pos: int, allowed: np.ndarray, live: np.ndarray) -> None:
+        """Narrow ``allowed`` (B, VOCAB_SIZE) for position ``pos`` in the rows ``live``."""
+        before = allowed.copy()
+        if ROOT_START + len(HUB_PARAMS) <= pos < SEGMENTS_START:
+            i, j = divmod(pos - ROOT_START - len(HUB_PARAMS), len(SPOKE_PARAMS))
+            self._restrict_spoke(i, j, allowed)
+        elif pos >= SEGMENTS_START and pos < MAX_LEN - 1:
+            j = (pos - SEGMENTS_START) % SEGMENT_STRIDE
+            if j == 0:
+                self._restrict_control(allowed)
+            else:
+                self._restrict_segment(j - 1, allowed)
+        empty = live & ~allowed.any(axis=1)
+        if empty.any():
+            allowed[empty] = before[empty]
+            self.fallbacks[empty] += 1
+
+    def _restrict_spoke(self, i: int, j: int, allowed: np.ndarray) -> None:
+        if j == _ACT:
+            self.root_table = self._root_table(i)
+            allowed[:, VALUE_OFFSET + 1] &= self.root_table.any(axis=(1, 2))
+        elif j == _EL:
+            act = self.active[:, i]
+            allowed[act, VALUE_OFFSET : VALUE_OFFSET + _N_EL] &= self.root_table[act].any(axis=2)
+        elif j == _SLEN:
+            act = self.active[:, i]
+            el = self.spoke_bins[:, i, _EL]
+            rows = self.root_table[np.arange(len(el)), el]
+            allowed[act, VALUE_OFFSET : VALUE_OFFSET + _N_SLEN] &= rows[act]
+
+    def _root_table(self, i: int) -> np.ndarray:
+        """(B, 64, 32): would spoke ``i``'s reservation, for each (elevation, length) bin, clear
+        the grid and the reservations of the active spokes before it?"""
+        h = self.hub
+        el = _SPOKE_CENTRES[_EL][None, :, None]
+        ln = _SPOKE_CENTRES[_SLEN][None, None, :]
+        sh = (slice(None), None, None)
+        tip, R = spoke_tips(h[sh + (_ASPECT,)], h[sh + (_RING,)], h[sh + (_HUB_R,)],
+                            self.spoke[:, i, _AZ][sh], el, ln)  # fmt: skip
+        q0, q1 = self._reservation(tip, R)
+        on = self.active[:, :i]
+        keep = np.flatnonzero(on.any(axis=0))
+        rho = _RHO_MIN + self._margin + _EPS_M
+        obstacles = (
+            self.res_p0[:, keep],
+            self.res_p1[:, keep],
+            np.where(on[:, keep], rho, -np.inf),
+        )
+        return self._capsule_ok(q0, q1, rho, obstacles)
+
+    @staticmethod
+    def _reservation(tip: np.ndarray, R_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        R = R_base @ _RESERVE_BEND
+        return tip, tip + _LEN_MIN * R[..., :, 0]
+
+    def _restrict_control(self, allowed: np.ndarray) -> None:
+        obstacles = self._obstacles(self.app, self.app_spoke)
+        self.ext_table = self._direction_table(self.R_prev, self.joint, obstacles)
+        started = self.app >= 0
+        allowed[started, 4] &= self.ext_table[started].any(axis=(1, 2))
+
+    def _restrict_segment(self, j: int, allowed: np.ndarray) -> None:
+        v = slice(VALUE_OFFSET, VALUE_OFFSET + SEGMENT_PARAMS[j].bins)
+        if j == _YAW:
+            self._obstacle_cache = self._obstacles(self.app, self.app_spoke)
+            allowed[:, v] &= self.dir_table.any(axis=2)
+        elif j == _PITCH:
+            allowed[:, v] &= self.dir_table[np.arange(len(allowed)), self.bins[:, _YAW]]
+        elif j == _LENGTH:
+            d = self.R_cur[:, :, 0]
+            q1 = self.joint[:, None, :] + _SEG_CENTRES[_LENGTH][None, :, None] * d[:, None, :]
+            q0 = np.broadcast_to(self.joint[:, None, :], q1.shape)
+            allowed[:, v] &= self._capsule_ok(
+                q0, q1, _RHO_MIN + self._margin, self._obstacle_cache, slack=_ROUNDING_M
+            )
+        elif j in _RADIUS_IDX:
+            args = {}
+            for n, k in zip(_RADIUS_PARAMS, _RADIUS_IDX, strict=True):
+                if k < j:
+                    args[n] = _SEG_CENTRES[k][self.bins[:, k]][:, None]
+                elif k == j:
+                    args[n] = _SEG_CENTRES[k][None, :]
+                else:
+                    args[n] = _SEG_CENTRES[k][0]
+            rho = segment_bound_radius_m(**args) + self._margin
+            allowed[:, v] &= rho <= self.clearance[:, None] + 2 * _ROUNDING_M
+
+    # ----- state updates -------------------------------------------------------------------
+    def advance(self, pos: int, tokens: np.ndarray, live: np.ndarray) -> None:
+        """Record ``tokens`` (B,) taken at position ``pos`` by the rows ``live``."""
+        b = tokens - VALUE_OFFSET
+        if ROOT_START <= pos < ROOT_START + len(HUB_PARAMS):
+            k = pos - ROOT_START
+            self.hub[live, k] = _HUB_CENTRES[k][b[live]]
+        elif pos < SEGMENTS_START:
+            i, j = divmod(pos - ROOT_START - len(HUB_PARAMS), len(SPOKE_PARAMS))
+            self.spoke_bins[live, i, j] = b[live]
+            self.spoke[live, i, j] = _SPOKE_CENTRES[j][b[live]]
+            if j == _ACT:
+                self.active[live, i] = b[live] == 1
+            elif j == _SLEN:
+                h, s = self.hub, self.spoke[:, i]
+                tip, R = spoke_tips(
+                    h[:, _ASPECT], h[:, _RING], h[:, _HUB_R], s[:, _AZ], s[:, _EL], s[:, _SLEN]
+                )
+                self.tip[live, i], self.R_base[live, i] = tip[live], R[live]
+                p0, p1 = self._reservation(tip, R)
+                self.res_p0[live, i], self.res_p1[live, i] = p0[live], p1[live]
+        elif pos < MAX_LEN - 1:
+            j = (pos - SEGMENTS_START) % SEGMENT_STRIDE
+            if j == 0:
+                self._advance_control(tokens, live)
+            else:
+                self._advance_segment(j - 1, b, live)
+
+    def _advance_control(self, tokens: np.ndarray, live: np.ndarray) -> None:
+        new = live & (tokens == NEW_APPENDAGE)
+        ext = live & (tokens == NEW_APPENDAGE + 1)
+        if new.any():
+            self.app[new] += 1
+            # The appendage's spoke: the (app)-th active spoke in index order.
+            rank = np.cumsum(self.active, axis=1) - 1
+            hit = self.active & (rank == self.app[:, None])
+            self.app_spoke[new] = np.argmax(hit, axis=1)[new]
+            rows = np.flatnonzero(new)
+            self.R_prev[rows] = self.R_base[rows, self.app_spoke[rows]]
+            self.joint[rows] = self.tip[rows, self.app_spoke[rows]]
+            obstacles = self._obstacles(self.app, self.app_spoke)
+            self.dir_table[new] = self._direction_table(self.R_prev, self.joint, obstacles)[new]
+        self.dir_table[ext] = self.ext_table[ext]
+
+    def _advance_segment(self, j: int, b: np.ndarray, live: np.ndarray) -> None:
+        self.bins[live, j] = b[live]
+        if j == _PITCH:
+            bend = _bend_matrices(
+                _SEG_CENTRES[_YAW][self.bins[:, _YAW]], _SEG_CENTRES[_PITCH][self.bins[:, _PITCH]]
+            )
+            self.R_cur[live] = (self.R_prev @ bend)[live]
+        elif j == _LENGTH:
+            L = _SEG_CENTRES[_LENGTH][self.bins[:, _LENGTH]]
+            self.end[live] = (self.joint + L[:, None] * self.R_cur[:, :, 0])[live]
+            p0, p1, orho = self._obstacle_cache
+            clear = self._grid_slack(self.joint, self.end)
+            if p0.shape[1]:
+                d = segment_segment_distance(self.joint[:, None], self.end[:, None], p0, p1)
+                clear = np.minimum(clear, (d - orho).min(axis=1))
+            self.clearance[live] = clear[live]
+        elif j == len(SEGMENT_PARAMS) - 1:
+            rows = np.flatnonzero(live)
+            n = self.n_segs[rows]
+            args = {
+                nm: _SEG_CENTRES[k][self.bins[rows, k]]
+                for nm, k in zip(_RADIUS_PARAMS, _RADIUS_IDX, strict=True)
+            }
+            self.seg_p0[rows, n] = self.joint[rows]
+            self.seg_p1[rows, n] = self.end[rows]
+            self.seg_rho[rows, n] = segment_bound_radius_m(**args)
+            self.seg_app[rows, n] = self.app[rows]
+            self.n_segs[rows] += 1
+            self.R_prev[rows] = self.R_cur[rows]
+            self.joint[rows] = self.end[rows]
