@@ -94,17 +94,21 @@ class Part:
         """
         out = np.full(shape, _FAR, dtype=np.float32)
         origin = np.asarray(origin_m, dtype=np.float64)
-        n = np.asarray(shape)
-        for prim in self.primitives:
-            lo = np.floor((prim.bounds_m[0] - self.blend_m - origin) / pitch_m).astype(int)
-            hi = np.ceil((prim.bounds_m[1] + self.blend_m - origin) / pitch_m).astype(int) + 1
-            lo, hi = np.maximum(lo, 0), np.minimum(hi, n)
-            if np.any(hi <= lo):
+        bounds = np.stack([p.bounds_m for p in self.primitives])  # (P, 2, 3)
+        lo = np.maximum(np.floor((bounds[:, 0] - self.blend_m - origin) / pitch_m).astype(int), 0)
+        hi = np.minimum(np.ceil((bounds[:, 1] + self.blend_m - origin) / pitch_m).astype(int) + 1, shape)
+        o, k, first = origin.tolist(), np.float32(self.blend_m), True
+        for prim, (l0, l1, l2), (h0, h1, h2) in zip(self.primitives, lo.tolist(), hi.tolist(), strict=True):
+            if h0 <= l0 or h1 <= l1 or h2 <= l2:
                 continue
-            ax = [(origin[d] + pitch_m * np.arange(lo[d], hi[d])).astype(np.float32) for d in range(3)]
-            v = prim.sdf(ax[0][:, None, None], ax[1][None, :, None], ax[2][None, None, :])
-            block = out[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
-            block[...] = smooth_min(block, v.astype(np.float32), np.float32(self.blend_m))
+            x = (o[0] + pitch_m * np.arange(l0, h0)).astype(np.float32)[:, None, None]
+            y = (o[1] + pitch_m * np.arange(l1, h1)).astype(np.float32)[None, :, None]
+            z = (o[2] + pitch_m * np.arange(l2, h2)).astype(np.float32)[None, None, :]
+            v = prim.sdf(x, y, z).astype(np.float32, copy=False)
+            block = out[l0:h0, l1:h1, l2:h2]
+            # The first shape meets only the 'far' fill, where the blend is a plain min.
+            block[...] = np.minimum(block, v) if first else smooth_min(block, v, k)
+            first = False
         return out
 
 

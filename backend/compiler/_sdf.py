@@ -153,31 +153,38 @@ class ThickTriangle(Primitive):
     def sdf(self, x, y, z):
         # Unsigned distance to a triangle (the classic edge/face case split), vectorised.
         a, b, c = self.p0.tolist(), self.p1.tolist(), self.p2.tolist()
-        A, B, C = self.p0, self.p1, self.p2
-        nor_np = np.cross(B - A, A - C)
-        ba, cb, ac, nor = (B - A).tolist(), (C - B).tolist(), (A - C).tolist(), nor_np.tolist()
-        nn = float(nor_np @ nor_np)
+        ba, cb, ac = _sub3(b, a), _sub3(c, b), _sub3(a, c)
+        nor = _cross3(ba, ac)
         pa = (x - a[0], y - a[1], z - a[2])
         pb = (x - b[0], y - b[1], z - b[2])
         pc = (x - c[0], y - c[1], z - c[2])
-
-        def dot(u, v):
-            return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-        def side(e, p):
-            n = np.cross(e, nor).tolist()
-            return np.sign(n[0] * p[0] + n[1] * p[1] + n[2] * p[2])
-
-        inside = (side(ba, pa) + side(cb, pb) + side(ac, pc)) >= 2.0
+        inside = (
+            np.sign(_dot3(_cross3(ba, nor), pa))
+            + np.sign(_dot3(_cross3(cb, nor), pb))
+            + np.sign(_dot3(_cross3(ac, nor), pc))
+        ) >= 2.0
 
         def edge(e, p):
-            t = np.clip(dot(e, p) / (e[0] ** 2 + e[1] ** 2 + e[2] ** 2), 0.0, 1.0)
+            t = np.clip(_dot3(e, p) / _dot3(e, e), 0.0, 1.0)
             qx, qy, qz = e[0] * t - p[0], e[1] * t - p[1], e[2] * t - p[2]
             return qx * qx + qy * qy + qz * qz
 
         d_edge = np.minimum(np.minimum(edge(ba, pa), edge(cb, pb)), edge(ac, pc))
-        d_face = dot(nor, pa) ** 2 / nn
+        d_face = _dot3(nor, pa) ** 2 / _dot3(nor, nor)
         return np.sqrt(np.where(inside, d_face, d_edge)) - self.half_thickness_m
+
+
+# Small-vector helpers on 3-lists: NumPy's per-call overhead dominates at this size.
+def _sub3(u, v):
+    return [u[0] - v[0], u[1] - v[1], u[2] - v[2]]
+
+
+def _cross3(u, v):
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
+def _dot3(u, v):
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
 
 @dataclass(frozen=True)
