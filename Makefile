@@ -26,8 +26,9 @@ test: install
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
+# pytest exits 5 when a marker selects no test; that is not a failure here.
 test-slow: install
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
 
 lint: install
 	$(BIN)/ruff check .
@@ -49,4 +50,4 @@ browser:
 	scripts/install-browser.sh
 
 test-browser: install browser
-	$(BIN)/python -m pytest -q -m browser
+	$(BIN)/python -m pytest -q -m browser || [ $$? -eq 5 ]
