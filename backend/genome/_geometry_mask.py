@@ -40,6 +40,7 @@ import numpy as np
 from backend.compiler import GRID_SIDE_M, GridSpec
 from backend.design import HUB_PARAMS, SEGMENT_PARAMS, SPOKE_FOOT_TO_TIP_M, SPOKE_PARAMS, ParamSpec
 from backend.genome._tokens import (
+    EXTEND,
     MAX_LEN,
     NEW_APPENDAGE,
     ROOT_START,
@@ -246,23 +247,25 @@ class GeometryMask:
         """Per row: steps where the geometric mask left no token and the grammar's was used."""
 
     # ----- obstacles -----------------------------------------------------------------------
-    def _obstacles(self, app: np.ndarray, spoke: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Capsules a segment of appendage ``app`` (on spoke ``spoke``) must clear.
+    def _obstacles(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Capsules the current segment of each row in ``rows`` (R,) must clear.
 
-        Returns p0, p1 (B, O, 3) and effective radii (B, O) (+inf radius = no obstacle
-        replaced by a far-away dummy). Obstacles: placed segments of other appendages and
-        reservations of active spokes after ``spoke`` (appendages still to start).
+        Obstacles: placed segments of other appendages, and the reservations of active
+        spokes after the current appendage's spoke (appendages still to start). Returns
+        p0, p1 (R, O, 3) and effective radii (R, O), ``-inf`` where a slot holds none.
         """
-        seg_on = (self.seg_app >= 0) & (self.seg_app != app[:, None])
-        res_on = self.active & (np.arange(5)[None, :] > spoke[:, None])
-        p0 = np.concatenate([self.seg_p0, self.res_p0], axis=1)
-        p1 = np.concatenate([self.seg_p1, self.res_p1], axis=1)
-        rho = np.concatenate(
-            [self.seg_rho + self._margin, np.full((len(app), 5), _RHO_MIN + self._margin + _EPS_M)], axis=1
-        )
+        app, spoke = self.app[rows], self.app_spoke[rows]
+        seg_on = (self.seg_app[rows] >= 0) & (self.seg_app[rows] != app[:, None])
+        res_on = self.active[rows] & (np.arange(5)[None, :] > spoke[:, None])
         on = np.concatenate([seg_on, res_on], axis=1)
         keep = np.flatnonzero(on.any(axis=0))
-        return p0[:, keep], p1[:, keep], np.where(on[:, keep], rho[:, keep], -np.inf)
+        p0 = np.concatenate([self.seg_p0[rows], self.res_p0[rows]], axis=1)[:, keep]
+        p1 = np.concatenate([self.seg_p1[rows], self.res_p1[rows]], axis=1)[:, keep]
+        rho = np.concatenate(
+            [self.seg_rho[rows] + self._margin, np.full((len(rows), 5), _RHO_MIN + self._margin + _EPS_M)],
+            axis=1,
+        )[:, keep]
+        return p0, p1, np.where(on[:, keep], rho, -np.inf)
 
     def _grid_slack(self, *points: np.ndarray) -> np.ndarray:
         """Smallest distance from the points to the cube's faces (negative: outside)."""
@@ -271,28 +274,48 @@ class GeometryMask:
     def _capsule_ok(
         self, q0: np.ndarray, q1: np.ndarray, rho_eff: float | np.ndarray, obstacles, *, slack: float = 0.0
     ) -> np.ndarray:
-        """Do capsules (B, C..., 3) of radius ``rho_eff`` clear the grid and the obstacles?
+        """Do candidate capsules ``q0-q1`` (R, C..., 3) of radius ``rho_eff`` (broadcasting to
+        (R, C...)) clear the grid and the obstacles (R, O)? Returns (R, C...) bool.
 
-        ``slack`` (metres, ~1e-9) lets a later check of the same capsule pass despite a
-        different rounding order, so a completion an earlier token promised stays allowed.
+        Pairs whose bounding spheres are clear are accepted without the exact segment
+        distance, which is computed only for the few near pairs. ``slack`` (~1e-9 m) lets a
+        later check of a capsule an earlier token promised pass despite rounding.
         """
         p0, p1, orho = obstacles
-        rho_eff = np.asarray(rho_eff) - slack
-        ok = self._grid_slack(q0, q1) >= rho_eff
+        q1 = np.asarray(q1)
+        shape = q1.shape[:-1]
+        R = shape[0]
+        Q0 = np.broadcast_to(q0, q1.shape).reshape(R, -1, 3)
+        Q1 = q1.reshape(R, -1, 3)
+        rho = np.broadcast_to(np.asarray(rho_eff, float) - slack, shape).reshape(R, -1)
+        ok = self._grid_slack(Q0, Q1) >= rho
         if p0.shape[1] == 0:
-            return ok
-        extra = q0.ndim - 2
-        shp = (p0.shape[0],) + (1,) * extra + p0.shape[1:]
-        d = segment_segment_distance(q0[..., None, :], q1[..., None, :], p0.reshape(shp), p1.reshape(shp))
-        need = rho_eff[..., None] + orho.reshape(shp[:-1])
-        return ok & np.all(d >= need, axis=-1)
+            return ok.reshape(shape)
+        mq, hq = 0.5 * (Q0 + Q1), 0.5 * np.linalg.norm(Q1 - Q0, axis=-1)
+        mp, hp = 0.5 * (p0 + p1), 0.5 * np.linalg.norm(p1 - p0, axis=-1)
+        dm2 = (
+            np.einsum("rni,rni->rn", mq, mq)[:, :, None]
+            + np.einsum("roi,roi->ro", mp, mp)[:, None, :]
+            - 2.0 * (mq @ mp.transpose(0, 2, 1))
+        )
+        need = rho[:, :, None] + orho[:, None, :]
+        # 1e-6: the expanded square loses a little precision; culling must stay conservative.
+        lim = hq[:, :, None] + hp[:, None, :] + need + 1e-6
+        r, n, o = np.nonzero((lim > 0) & (dm2 < lim * lim))
+        if len(r):
+            d = segment_segment_distance(Q0[r, n], Q1[r, n], p0[r, o], p1[r, o])
+            fail = d < need[r, n, o]
+            ok[r[fail], n[fail]] = False
+        return ok.reshape(shape)
 
-    def _direction_table(self, R_prev: np.ndarray, joint: np.ndarray, obstacles) -> np.ndarray:
-        """(B, 32, 32): is (yaw, pitch) valid with the smallest length and radius?"""
-        dirs = np.einsum("bij,ypj->bypi", R_prev, _U_DIR)
-        q0 = np.broadcast_to(joint[:, None, None, :], dirs.shape)
-        q1 = joint[:, None, None, :] + _LEN_MIN * dirs
-        return self._capsule_ok(q0, q1, _RHO_MIN + self._margin, obstacles)
+    def _direction_table(self, rows: np.ndarray) -> np.ndarray:
+        """(R, 32, 32): is (yaw, pitch) valid for the next segment of each row in ``rows``,
+        with the smallest length and radius?"""
+        dirs = np.einsum("bij,ypj->bypi", self.R_prev[rows], _U_DIR)
+        joint = self.joint[rows][:, None, None, :]
+        return self._capsule_ok(
+            joint, joint + _LEN_MIN * dirs, _RHO_MIN + self._margin, self._obstacles(rows)
+        )
 
     # ----- masking --------------------------------------------------------------------------
     def restrict(self, pos: int, allowed: np.ndarray, live: np.ndarray) -> None:
@@ -351,15 +374,16 @@ class GeometryMask:
         return tip, tip + _LEN_MIN * R[..., :, 0]
 
     def _restrict_control(self, allowed: np.ndarray) -> None:
-        obstacles = self._obstacles(self.app, self.app_spoke)
-        self.ext_table = self._direction_table(self.R_prev, self.joint, obstacles)
-        started = self.app >= 0
-        allowed[started, 4] &= self.ext_table[started].any(axis=(1, 2))
+        # Only rows the grammar lets extend (finished rows allow PAD alone).
+        rows = np.flatnonzero(allowed[:, EXTEND] & (self.app >= 0))
+        if len(rows):
+            self.ext_table[rows] = self._direction_table(rows)
+            allowed[rows, EXTEND] &= self.ext_table[rows].any(axis=(1, 2))
 
     def _restrict_segment(self, j: int, allowed: np.ndarray) -> None:
         v = slice(VALUE_OFFSET, VALUE_OFFSET + SEGMENT_PARAMS[j].bins)
         if j == _YAW:
-            self._obstacle_cache = self._obstacles(self.app, self.app_spoke)
+            self._obstacle_cache = self._obstacles(np.arange(len(allowed)))
             allowed[:, v] &= self.dir_table.any(axis=2)
         elif j == _PITCH:
             allowed[:, v] &= self.dir_table[np.arange(len(allowed)), self.bins[:, _YAW]]
@@ -412,7 +436,7 @@ class GeometryMask:
 
     def _advance_control(self, tokens: np.ndarray, live: np.ndarray) -> None:
         new = live & (tokens == NEW_APPENDAGE)
-        ext = live & (tokens == NEW_APPENDAGE + 1)
+        ext = live & (tokens == EXTEND)
         if new.any():
             self.app[new] += 1
             # The appendage's spoke: the (app)-th active spoke in index order.
@@ -422,8 +446,7 @@ class GeometryMask:
             rows = np.flatnonzero(new)
             self.R_prev[rows] = self.R_base[rows, self.app_spoke[rows]]
             self.joint[rows] = self.tip[rows, self.app_spoke[rows]]
-            obstacles = self._obstacles(self.app, self.app_spoke)
-            self.dir_table[new] = self._direction_table(self.R_prev, self.joint, obstacles)[new]
+            self.dir_table[rows] = self._direction_table(rows)
         self.dir_table[ext] = self.ext_table[ext]
 
     def _advance_segment(self, j: int, b: np.ndarray, live: np.ndarray) -> None:

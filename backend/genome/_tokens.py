@@ -87,7 +87,7 @@ _HINGE_INDEX = next(i for i, s in enumerate(SEGMENT_PARAMS) if s.name == "hinge_
 ACTIVATION_POSITIONS: tuple[int, ...] = tuple(
     ROOT_START + len(HUB_PARAMS) + i * len(SPOKE_PARAMS) + _ACT_INDEX for i in range(N_SPOKES)
 )
-"""The five positions holding the spokes' activation tokens (5, 12, 19, 26, 33)."""
+"""The five positions holding the spokes' activation tokens (6, 13, 20, 27, 34)."""
 
 
 def _position_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[ParamSpec | None, ...]]:
@@ -181,6 +181,8 @@ def tokens_to_design(tokens: Sequence[int] | np.ndarray) -> Design:
     the first offending position for any sequence the grammar would not produce.
     """
     t = np.asarray(tokens)
+    if t.size == 0:
+        t = t.astype(np.int64)  # an empty list arrives as float64
     if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
         raise TokenError(f"tokens: expected a 1-D integer sequence, got shape {t.shape} dtype {t.dtype}")
     seq = [int(x) for x in t]
