@@ -1,8 +1,9 @@
-"""The studio's engine room: one object that decodes, compiles and meshes designs for
-both the HTTP API and the Viser studio, so the two always show the same thing.
+"""The studio's engine room: one object that decodes, compiles, meshes and builds kits
+for both the HTTP API and the Viser studio, so the two always show the same thing.
 
-Results are memoised per design (designs are frozen and hashable), which makes a slerp
-slider that revisits a position, or a toggle that redraws the same body, cost nothing.
+Results are memoised per design (designs are frozen and hashable) and per genome, which
+makes a slerp slider that revisits a position, or a toggle that redraws the same body,
+cost nothing. Two requests for the same unfinished result wait for one computation.
 """
 
 from __future__ import annotations
@@ -10,38 +11,108 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
+from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
+from backend.api._gallery import GalleryItem, load_gallery
+from backend.api._messages import LATENT_DIM, check_genome
 from backend.compiler import CompiledDesign, compile_design, part_mesh
 from backend.design import Design
 
 K = TypeVar("K", bound=Hashable)
 V = TypeVar("V")
 
+Progress = Callable[[str, float], None]
+"""``progress(stage name, fraction done 0-1)``, as :func:`backend.fabrication.build_kit` takes."""
+
 
 class _LRU(Generic[K, V]):
-    """A small thread-safe least-recently-used cache (studio callbacks run in a pool)."""
+    """A thread-safe least-recently-used cache; concurrent misses on one key compute once."""
 
     def __init__(self, size: int) -> None:
         self._size = size
-        self._data: OrderedDict[K, V] = OrderedDict()
+        self._done: OrderedDict[K, V] = OrderedDict()
+        self._pending: dict[K, Future[V]] = {}
         self._lock = threading.Lock()
 
     def get_or_make(self, key: K, make: Callable[[], V]) -> V:
         with self._lock:
-            if key in self._data:
-                self._data.move_to_end(key)
-                return self._data[key]
-        value = make()  # outside the lock: two threads may both build, the last one wins
+            if key in self._done:
+                self._done.move_to_end(key)
+                return self._done[key]
+            fut = self._pending.get(key)
+            owner = fut is None
+            if owner:
+                fut = self._pending[key] = Future()
+        if not owner:
+            return fut.result()
+        try:
+            value = make()
+        except BaseException as exc:
+            with self._lock:
+                self._pending.pop(key, None)
+            fut.set_exception(exc)
+            raise
         with self._lock:
-            self._data[key] = value
-            self._data.move_to_end(key)
-            while len(self._data) > self._size:
-                self._data.popitem(last=False)
+            self._pending.pop(key, None)
+            self._done[key] = value
+            while len(self._done) > self._size:
+                self._done.popitem(last=False)
+        fut.set_result(value)
         return value
+
+    def peek(self, key: K) -> V | None:
+        """The finished value for ``key``, or None (never computes)."""
+        with self._lock:
+            return self._done.get(key)
+
+
+class GenomeModelLike(Protocol):
+    """What the service needs of :class:`backend.genome.GenomeModel`."""
+
+    def encode(self, designs: list[Design]) -> np.ndarray: ...
+
+    def decode(
+        self, z: np.ndarray, *, geometric_masking: bool = True, greedy: bool = True, seed: int | None = None
+    ) -> list[Design]: ...
+
+
+def load_genome_model(path: str | None = None) -> tuple[GenomeModelLike | None, str]:
+    """The genome model at ``path`` (None: the shipped one in ``models/``) and a plain
+    sentence saying what was loaded or why nothing was."""
+    try:
+        from backend.genome import GenomeModel
+    except ImportError as exc:
+        return None, f"The genome stage is not available in this install ({exc})."
+    where = path or "models/ (the shipped checkpoint)"
+    try:
+        model = GenomeModel.load(path)
+    except FileNotFoundError:
+        return None, f"No trained genome model was found in {where}; genome tools are off."
+    except (OSError, ValueError, RuntimeError, KeyError) as exc:
+        return None, f"The genome model in {where} could not be loaded: {exc}"
+    name = getattr(model, "name", None) or type(model).__name__
+    return model, f"Genome model loaded: {name} from {where}."
+
+
+def load_build_kit() -> tuple[Callable[..., Any] | None, str]:
+    """:func:`backend.fabrication.build_kit` and a sentence, or None and why not."""
+    try:
+        from backend.fabrication import build_kit
+    except ImportError as exc:
+        return None, f"The fabrication stage is not available in this install ({exc})."
+    return build_kit, "Kits are built by backend.fabrication.build_kit (same bytes as `morpho kit`)."
+
+
+class GenomeUnavailableError(RuntimeError):
+    """Raised by genome operations when no model is loaded; the message says why."""
+
+
+class FabricationUnavailableError(RuntimeError):
+    """Raised by kit operations when the fabrication stage is missing."""
 
 
 @dataclass(frozen=True)
@@ -54,8 +125,10 @@ class ServiceConfig:
     view_pitch_m: float = 0.006
     """Lattice pitch of the display meshes, metres (coarser than the 4 mm CLI meshes:
     half the triangles and time, still smooth at studio zoom; see ``docs/studio.md``)."""
-    cache_size: int = 128
-    """Designs whose compile and meshes are kept in memory."""
+    cache_size: int = 256
+    """Designs (and genomes) whose compile, meshes and decode are kept in memory."""
+    kit_cache_size: int = 8
+    """Kits kept in memory (each holds its meshes and zip bytes)."""
 
 
 @dataclass(frozen=True)
@@ -77,13 +150,38 @@ class ViewPart:
 
 
 class DesignService:
-    """Compile and mesh designs (memoised); the single path used by API and studio."""
+    """Decode, compile, mesh and kit designs (memoised); the one path of API and studio."""
 
-    def __init__(self, config: ServiceConfig | None = None) -> None:
+    def __init__(
+        self,
+        config: ServiceConfig | None = None,
+        *,
+        genome: GenomeModelLike | None = None,
+        genome_detail: str = "No genome model was given; genome tools are off.",
+        build_kit: Callable[..., Any] | None = None,
+        fabrication_detail: str = "No kit builder was given; kits are off.",
+    ) -> None:
         self.config = config or ServiceConfig()
+        self.genome = genome
+        """The genome model, or None (then :attr:`genome_detail` says why)."""
+        self.genome_detail = genome_detail
+        self.build_kit_fn = build_kit
+        self.fabrication_detail = fabrication_detail
         self._compiled: _LRU[Design, CompiledDesign] = _LRU(self.config.cache_size)
         self._views: _LRU[Design, tuple[ViewPart, ...]] = _LRU(self.config.cache_size)
+        self._decoded: _LRU[tuple[bytes, bool], Design] = _LRU(self.config.cache_size)
+        self._encoded: _LRU[Design, np.ndarray] = _LRU(self.config.cache_size)
+        self._kits: _LRU[Design, Any] = _LRU(self.config.kit_cache_size)
+        self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
 
+    @classmethod
+    def default(cls, *, model_path: str | None = None, config: ServiceConfig | None = None) -> DesignService:
+        """The service as ``morpho studio`` runs it: shipped genome model and kit builder."""
+        genome, gdetail = load_genome_model(model_path)
+        kit, kdetail = load_build_kit()
+        return cls(config, genome=genome, genome_detail=gdetail, build_kit=kit, fabrication_detail=kdetail)
+
+    # ----- designs -------------------------------------------------------------------------
     def compile(self, design: Design) -> CompiledDesign:
         """The design compiled at :attr:`ServiceConfig.resolution` (memoised)."""
         return self._compiled.get_or_make(
@@ -110,3 +208,84 @@ class DesignService:
                     )
                 )
         return tuple(out)
+
+    # ----- genomes -------------------------------------------------------------------------
+    def _require_genome(self) -> GenomeModelLike:
+        if self.genome is None:
+            raise GenomeUnavailableError(self.genome_detail)
+        return self.genome
+
+    def decode(self, z: np.ndarray, *, geometric_masking: bool = True) -> Design:
+        """Greedy decode of one genome (32,) (normalised onto S³¹ first; memoised)."""
+        z = unit_genome(z)
+        model = self._require_genome()
+
+        def make() -> Design:
+            with self._model_lock:
+                return model.decode(z[None], geometric_masking=geometric_masking, greedy=True)[0]
+
+        return self._decoded.get_or_make((z.tobytes(), geometric_masking), make)
+
+    def encode(self, design: Design) -> np.ndarray:
+        """The genome (32,) of ``design`` on S³¹ (memoised)."""
+        model = self._require_genome()
+
+        def make() -> np.ndarray:
+            with self._model_lock:
+                z = np.asarray(model.encode([design]), dtype=np.float64)[0]
+            z.setflags(write=False)
+            return z
+
+        return self._encoded.get_or_make(design, make)
+
+    def slerp(self, a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+        """:func:`backend.genome.slerp` of two genomes (normalised first), (32,)."""
+        return unit_genome(_genome_fn("slerp")(unit_genome(a), unit_genome(b), float(t)))
+
+    def slerp4(self, corners: np.ndarray, u: float, v: float) -> np.ndarray:
+        """:func:`backend.genome.slerp4`: the 2-D pad across four corner genomes (4, 32)."""
+        c = np.stack([unit_genome(x) for x in np.asarray(corners, dtype=np.float64)])
+        if c.shape != (4, LATENT_DIM):
+            raise ValueError(f"the pad needs 4 corner genomes, got {len(c)}")
+        return unit_genome(_genome_fn("slerp4")(c, float(u), float(v)))
+
+    def random_genome(self, rng: np.random.Generator) -> np.ndarray:
+        """:func:`backend.genome.random_genome`: uniform on S³¹."""
+        return unit_genome(_genome_fn("random_genome")(rng))
+
+    def gallery(self) -> tuple[GalleryItem, ...]:
+        """The shipped gallery designs."""
+        return load_gallery()
+
+    # ----- kits ----------------------------------------------------------------------------
+    def kit(self, design: Design, *, progress: Progress | None = None) -> Any:
+        """The fabrication kit of ``design`` (memoised; ``progress`` sees a fresh build)."""
+        if self.build_kit_fn is None:
+            raise FabricationUnavailableError(self.fabrication_detail)
+        build = self.build_kit_fn
+        return self._kits.get_or_make(design, lambda: build(design, progress=progress))
+
+    def cached_kit(self, design: Design) -> Any | None:
+        """The kit of ``design`` if one was built already (never builds)."""
+        return self._kits.peek(design)
+
+
+def _genome_fn(name: str) -> Callable[..., Any]:
+    try:
+        import backend.genome as genome
+    except ImportError as exc:
+        raise GenomeUnavailableError(f"the genome stage is not available ({exc})") from None
+    fn = getattr(genome, name, None)
+    if fn is None:
+        raise GenomeUnavailableError(f"backend.genome has no {name}() in this install")
+    return fn
+
+
+def unit_genome(z: Any) -> np.ndarray:
+    """``z`` as a read-only float64 unit vector (32,); ``ValueError`` names the problem."""
+    arr = np.asarray(z, dtype=np.float64).reshape(-1)
+    if arr.shape != (LATENT_DIM,):
+        raise ValueError(f"expected {LATENT_DIM} numbers, got {arr.size}")
+    out = np.asarray(check_genome(arr.tolist()), dtype=np.float64)
+    out.setflags(write=False)
+    return out

@@ -23,8 +23,7 @@ def _open(page, studio: Studio):
     page.wait_for_selector("canvas", timeout=30_000)
     wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
     session = next(iter(studio.sessions.values()))
-    wait_until(lambda: session.design is not None, what="the first design")
-    page.get_by_text("Topology").first.wait_for(timeout=30_000)
+    wait_until(lambda: session.updates >= 1, what="the first body")
     return session
 
 
@@ -45,8 +44,10 @@ def test_next_sample_shows_a_new_body(page, studio):
     page.wait_for_timeout(1500)  # let the renderer draw the first body
     before = _canvas_png(page)
     page.get_by_role("button", name="Next sample").click()
-    wait_until(lambda: session.design is not first, what="the next design")
+    wait_until(lambda: session.updates >= 2, what="the next body")
+    page.get_by_role("tab", name="Inspect").click()
     page.get_by_text(f"joints {session.design.n_joints}").first.wait_for(timeout=10_000)
+    page.get_by_role("tab", name="Explore").click()
     page.wait_for_timeout(1500)
     after = _canvas_png(page)
     assert session.design != first

@@ -1,0 +1,212 @@
+"""The typed messages of the HTTP API, shared with the Viser studio (defined once, here).
+
+Every request model validates its input fully and names the field and the problem, so
+the API answers bad input with a 422 whose ``detail`` says what is wrong, and the studio
+gives the same words when a person pastes a bad genome or uploads a bad design.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PlainSerializer,
+    WithJsonSchema,
+)
+
+from backend.design import MAX_JSON_BYTES, Design, DesignError
+
+LATENT_DIM = 32
+"""Length of a genome z (a point on the unit sphere S³¹)."""
+MAX_REQUEST_BYTES = 2 * MAX_JSON_BYTES
+"""Largest request body the API reads (a design JSON at its cap, with room to spare)."""
+
+
+def check_genome(z: list[float]) -> list[float]:
+    """``z`` as a unit vector; raises ``ValueError`` for the wrong length, NaN/inf or zero.
+
+    A finite non-zero vector off the sphere is projected onto it (the genome space is
+    S³¹; CMA-ES samples are projected the same way).
+    """
+    if len(z) != LATENT_DIM:
+        raise ValueError(f"expected {LATENT_DIM} numbers, got {len(z)}")
+    bad = [i for i, v in enumerate(z) if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"must be finite; entry {bad[0]} is {z[bad[0]]}")
+    norm = math.sqrt(sum(v * v for v in z))
+    if norm < 1e-12:
+        raise ValueError("is the zero vector, which has no direction on the sphere")
+    return [v / norm for v in z]
+
+
+def _parse_design(raw: Any) -> Design:
+    if isinstance(raw, Design):
+        return raw
+    try:
+        return Design.from_dict(raw)
+    except DesignError as exc:
+        raise ValueError(str(exc)) from None
+
+
+GenomeVector = Annotated[
+    list[float],
+    AfterValidator(check_genome),
+    WithJsonSchema(
+        {"type": "array", "items": {"type": "number"}, "minItems": LATENT_DIM, "maxItems": LATENT_DIM}
+    ),
+]
+"""32 finite numbers, not all zero; normalised onto S³¹ on the way in."""
+
+DesignField = Annotated[
+    Design,
+    BeforeValidator(_parse_design),
+    PlainSerializer(lambda d: d.to_dict(), return_type=dict),
+    WithJsonSchema(
+        {
+            "type": "object",
+            "description": "A design in the JSON form of `morpho sample` (format "
+            "morpho.design/1: hub, spokes, appendages[].segments).",
+        }
+    ),
+]
+"""A design in its JSON form, validated by :meth:`Design.from_dict` (errors name the field)."""
+
+
+class _Message(BaseModel):
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+
+
+# ----- shared pieces -----------------------------------------------------------------------
+class ReasonMsg(_Message):
+    """Why a design is not valid (or cannot be built)."""
+
+    code: str
+    message: str
+    parts: list[str] = Field(default_factory=list)
+
+
+class DesignReport(_Message):
+    """The compiler's report on a design (``morpho compile``'s ``report.json``)."""
+
+    valid: bool
+    geometric_valid: bool
+    reasons: list[ReasonMsg]
+    n_appendages: int
+    n_joints: int
+    topology: list[int]
+    volume_m3: float
+    appendage_length_m: float
+    extent_m: list[list[float]]
+    size_m: list[float]
+    resolution: int
+    grid_side_m: float
+    compile_ms: float
+
+
+class GraphNode(_Message):
+    kind: Literal["root", "joint"]
+    position_m: list[float]
+    axis: list[float]
+    appendage: int
+    segment: int
+
+
+class KinematicGraphMsg(_Message):
+    """Nodes (root first, then joints in appendage-major order) and parent → child edges."""
+
+    nodes: list[GraphNode]
+    edges: list[list[int]]
+
+
+# ----- requests and responses ---------------------------------------------------------------
+class GenomeMsg(_Message):
+    """One genome; also the studio's "copy genome" text."""
+
+    z: GenomeVector
+
+
+class DecodeRequest(GenomeMsg):
+    geometric_masking: bool = True
+    """Mask tokens that would make the body leave the grid or overlap (always valid)."""
+
+
+class DecodeResponse(_Message):
+    design: DesignField
+    report: DesignReport
+
+
+class DesignRequest(_Message):
+    design: DesignField
+
+
+class EncodeRequest(DesignRequest):
+    pass
+
+
+class EncodeResponse(GenomeMsg):
+    pass
+
+
+class SlerpRequest(_Message):
+    a: GenomeVector
+    b: GenomeVector
+    t: float = Field(ge=0.0, le=1.0, allow_inf_nan=False)
+    """0 gives ``a``, 1 gives ``b``; in between, along the great circle."""
+
+
+class SlerpResponse(GenomeMsg):
+    pass
+
+
+class CompileRequest(DesignRequest):
+    resolution: int = Field(default=128, ge=16, le=128)
+    """Voxels per side of the compile behind the report."""
+
+
+class CompileResponse(_Message):
+    report: DesignReport
+    graph: KinematicGraphMsg
+
+
+class KitRequest(DesignRequest):
+    pass
+
+
+class StageStatus(_Message):
+    """Whether an optional stage (the genome model, fabrication) is available."""
+
+    available: bool
+    detail: str
+    """What is loaded, or plainly why it is not."""
+
+
+class HealthResponse(_Message):
+    status: Literal["ok"] = "ok"
+    version: str
+    genome: StageStatus
+    fabrication: StageStatus
+
+
+class GalleryEntry(_Message):
+    id: str
+    """Stable name, e.g. ``a3-1`` (the second gallery design with three appendages)."""
+    n_appendages: int
+    topology: list[int]
+    design: DesignField
+    z: list[float] | None = None
+    """The design's genome under the loaded model (absent without a model)."""
+
+
+class GalleryResponse(_Message):
+    entries: list[GalleryEntry]
+
+
+class ErrorResponse(_Message):
+    detail: str
+    """One line naming the field and the problem."""

@@ -1,0 +1,137 @@
+"""The genome walk of one studio tab, free of any GUI: four corner genomes, a slerp
+between the first two or a 2-D pad across all four, nudges, and a history to step back.
+
+The genome on show (:attr:`Explorer.z`) is a function of the corners and the slider
+positions, so stepping back restores exactly what was on screen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from backend.api import LATENT_DIM, DesignService, unit_genome
+
+Mode = Literal["slerp", "pad"]
+CORNER_NAMES = ("A", "B", "C", "D")
+"""Corner genomes: the slider walks A → B; the pad spans A (0,0), B (1,0), C (0,1), D (1,1)."""
+MAX_HISTORY = 200
+"""Steps kept for "Back"."""
+
+
+def nudge(z: np.ndarray, direction: np.ndarray, angle_rad: float) -> np.ndarray:
+    """Move the unit genome ``z`` by ``angle_rad`` along the great circle toward ``direction``.
+
+    Only the part of ``direction`` tangent to the sphere at ``z`` counts; the result is
+    ``cos(θ) z + sin(θ) d`` with ``d`` that unit tangent, so it stays exactly on S³¹ and
+    lies ``|θ|`` radians from ``z``. Raises ``ValueError`` if ``direction`` is parallel to ``z``.
+    """
+    z = unit_genome(z)
+    d = np.asarray(direction, dtype=np.float64).reshape(-1)
+    if d.shape != (LATENT_DIM,) or not np.all(np.isfinite(d)):
+        raise ValueError(f"a nudge direction needs {LATENT_DIM} finite numbers")
+    d = d - (d @ z) * z
+    n = np.linalg.norm(d)
+    if n < 1e-9:
+        raise ValueError("that direction is parallel to the genome: a nudge along it does not move it")
+    d /= n
+    return unit_genome(np.cos(angle_rad) * z + np.sin(angle_rad) * d)
+
+
+def axis_direction(dim: int, *, sign: float = 1.0) -> np.ndarray:
+    """Unit vector along genome dimension ``dim`` (0-31), times the sign of ``sign``."""
+    if not 0 <= dim < LATENT_DIM:
+        raise ValueError(f"genome dimension must be in [0, {LATENT_DIM - 1}], got {dim}")
+    e = np.zeros(LATENT_DIM)
+    e[dim] = 1.0 if sign >= 0 else -1.0
+    return e
+
+
+@dataclass(frozen=True)
+class WalkState:
+    """Everything that fixes the genome on show."""
+
+    corners: np.ndarray
+    """(4, 32) unit corner genomes A, B, C, D."""
+    mode: Mode = "slerp"
+    t: float = 0.0
+    """Slider position A (0) → B (1)."""
+    u: float = 0.0
+    """Pad position along A→B and C→D."""
+    v: float = 0.0
+    """Pad position along A→C and B→D."""
+
+
+class Explorer:
+    """One tab's walk through the genome space (all genome math goes through ``service``)."""
+
+    def __init__(self, service: DesignService, rng: np.random.Generator) -> None:
+        self.service = service
+        self.rng = rng
+        corners = np.stack([service.random_genome(rng) for _ in CORNER_NAMES])
+        self.state = WalkState(corners=corners)
+        self.history: list[WalkState] = []
+
+    @property
+    def z(self) -> np.ndarray:
+        """The genome on show (32,) on S³¹."""
+        s = self.state
+        if s.mode == "slerp":
+            return self.service.slerp(s.corners[0], s.corners[1], s.t)
+        return self.service.slerp4(s.corners, s.u, s.v)
+
+    def corner(self, name: str) -> np.ndarray:
+        return self.state.corners[CORNER_NAMES.index(name)]
+
+    # ----- continuous moves (sliders): not recorded in the history --------------------------
+    def set_t(self, t: float) -> None:
+        self.state = replace(self.state, mode="slerp", t=float(np.clip(t, 0.0, 1.0)))
+
+    def set_pad(self, u: float, v: float) -> None:
+        self.state = replace(
+            self.state, mode="pad", u=float(np.clip(u, 0.0, 1.0)), v=float(np.clip(v, 0.0, 1.0))
+        )
+
+    # ----- discrete steps: recorded, so "Back" undoes them ----------------------------------
+    def _push(self) -> None:
+        self.history.append(self.state)
+        del self.history[:-MAX_HISTORY]
+
+    def start_from(self, z: np.ndarray) -> None:
+        """Make ``z`` corner A and show it (slider and pad back at A)."""
+        self._push()
+        c = self.state.corners.copy()
+        c[0] = unit_genome(z)
+        self.state = replace(self.state, corners=c, t=0.0, u=0.0, v=0.0)
+
+    def set_corner(self, name: str, z: np.ndarray) -> None:
+        """Replace one corner (the genome on show moves if that corner weighs in)."""
+        self._push()
+        c = self.state.corners.copy()
+        c[CORNER_NAMES.index(name)] = unit_genome(z)
+        self.state = replace(self.state, corners=c)
+
+    def randomise(self, *names: str) -> None:
+        """Fresh random genomes for the named corners."""
+        self._push()
+        c = self.state.corners.copy()
+        for name in names:
+            c[CORNER_NAMES.index(name)] = self.service.random_genome(self.rng)
+        self.state = replace(self.state, corners=c)
+
+    def nudge(self, angle_rad: float, *, dim: int | None = None) -> np.ndarray:
+        """Step the genome on show ``angle_rad`` along a random direction (``dim`` None) or
+        along dimension ``dim``; the result becomes corner A. Returns the direction used."""
+        direction = self.rng.standard_normal(LATENT_DIM) if dim is None else axis_direction(dim)
+        moved = nudge(self.z, direction, angle_rad)
+        self.start_from(moved)
+        return direction
+
+    def back(self) -> bool:
+        """Undo the last discrete step; False when there is nothing to undo."""
+        if not self.history:
+            return False
+        self.state = self.history.pop()
+        return True
