@@ -66,6 +66,14 @@ class GeometryMaskConfig:
     grid_side_m: float = GRID_SIDE_M
     """Side of the cube the body must stay inside (the compiler's grid)."""
 
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.margin_m) and 0.0 <= self.margin_m <= 0.05):
+            raise ValueError(f"margin_m must be in [0, 0.05] m, got {self.margin_m}")
+        if not (np.isfinite(self.grid_side_m) and 0.6 <= self.grid_side_m <= 10.0):
+            # Spoke tips reach 0.19 m and a reservation 0.23 m from the centre: below 0.6 m a
+            # reservation might not fit, and the mask could no longer promise a completion.
+            raise ValueError(f"grid_side_m must be in [0.6, 10] m, got {self.grid_side_m}")
+
 
 def _centres(spec: ParamSpec) -> np.ndarray:
     return spec.bin_centre(np.arange(spec.bins)).astype(np.float64)

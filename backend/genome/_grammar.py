@@ -72,6 +72,8 @@ class GrammarBatch:
     ) -> None:
         if not isinstance(batch_size, int | np.integer) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        if geometry is not None and not geometric:
+            raise ValueError("geometry options given but geometric=False")
         B = int(batch_size)
         self.batch_size = B
         self.position = 1
@@ -121,13 +123,15 @@ class GrammarBatch:
         """(B, VOCAB_SIZE) bool: the legal next tokens (grammar, then geometry if enabled).
 
         Every unfinished row has at least one legal token; finished rows allow only PAD.
+        Computed once per position; the caller gets its own copy (e.g. for
+        ``torch.from_numpy``). Mask logits with it before choosing, then :meth:`step`.
         """
         if self._mask is None:
             m = self.grammar_mask()
             if self.geometry is not None and self.position < MAX_LEN:
                 self.geometry.restrict(self.position, m, ~self.done)
             self._mask = m
-        return self._mask
+        return self._mask.copy()
 
     def step(self, tokens: np.ndarray | Sequence[int], *, strict: bool = True) -> np.ndarray:
         """Take one token per row (B,); returns the (B,) bool of rows whose token was legal.
@@ -143,7 +147,8 @@ class GrammarBatch:
         if self.position >= MAX_LEN:
             raise GrammarError(f"position {self.position}: the sequences are complete ({MAX_LEN} tokens)")
         t = t.astype(np.int64)
-        m = self.allowed()
+        self.allowed()
+        m = self._mask
         inside = (t >= 0) & (t < VOCAB_SIZE)
         ok = inside & m[np.arange(self.batch_size), np.where(inside, t, 0)]
         if not ok.all():

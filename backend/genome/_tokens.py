@@ -130,34 +130,58 @@ class TokenError(DesignError):
     """A token sequence that is not a design; the message names the offending position."""
 
 
-def _value_token(spec: ParamSpec, value: float) -> int:
-    return VALUE_OFFSET + int(spec.bin_of(value))
+def _value_arrays() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-position low, span (high - low) and 'written as its bin directly' flags."""
+    low, span = np.zeros(MAX_LEN), np.ones(MAX_LEN)
+    direct = np.zeros(MAX_LEN, dtype=bool)
+    for p, spec in enumerate(POSITION_SPECS):
+        if spec is not None:
+            low[p], span[p] = spec.low, spec.high - spec.low
+            direct[p] = spec.kind != "continuous"
+    return low, span, direct
+
+
+_POS_LOW, _POS_SPAN, _POS_DIRECT = _value_arrays()
 
 
 def design_to_tokens(design: Design) -> np.ndarray:
     """The token sequence of ``design``: BOS, root, segments, EOS.
 
     Returns int64 array of shape (T,), T = 41 + 13 × n_segments (≤ ``MAX_LEN``), no padding.
+    Bins are ``ParamSpec.bin_of``'s, computed for the whole sequence at once.
     """
     built = set(design.built_spokes)
-    out: list[int] = [BOS]
-    out.extend(_value_token(s, getattr(design.hub, s.name)) for s in HUB_PARAMS)
+    # Values in token order; activation and hinge axis are written as their bin directly,
+    # controls and BOS/EOS get placeholders overwritten below.
+    vals: list[float] = [0.0]
+    vals.extend(getattr(design.hub, s.name) for s in HUB_PARAMS)
     for i, spoke in enumerate(design.spokes):
-        for s in SPOKE_PARAMS:
-            if s.kind == "binary":
-                out.append(VALUE_OFFSET + (1 if i in built else 0))
-            else:
-                out.append(_value_token(s, getattr(spoke, s.name)))
+        vals.extend(
+            (1.0 if i in built else 0.0) if s.kind == "binary" else getattr(spoke, s.name)
+            for s in SPOKE_PARAMS
+        )
+    controls: list[int] = []
     for chain in design.appendages:
         for k, seg in enumerate(chain):
-            out.append(NEW_APPENDAGE if k == 0 else EXTEND)
-            for s in SEGMENT_PARAMS:
-                if s.kind == "categorical":
-                    out.append(VALUE_OFFSET + HINGE_AXES.index(seg.hinge_axis))
-                else:
-                    out.append(_value_token(s, getattr(seg, s.name)))
-    out.append(EOS)
-    return np.asarray(out, dtype=np.int64)
+            controls.append(NEW_APPENDAGE if k == 0 else EXTEND)
+            vals.append(0.0)
+            vals.extend(
+                float(HINGE_AXES.index(seg.hinge_axis)) if s.kind == "categorical" else getattr(seg, s.name)
+                for s in SEGMENT_PARAMS
+            )
+    vals.append(0.0)
+    T = len(vals)
+    v = np.asarray(vals, dtype=np.float64)
+    bins = POSITION_BINS[:T]
+    # The formula of ParamSpec.bin_of, elementwise (same operations, same rounding).
+    frac = (v - _POS_LOW[:T]) / _POS_SPAN[:T]
+    b = np.clip(np.floor(frac * bins), 0, np.maximum(bins - 1, 0))
+    b = np.where(_POS_DIRECT[:T], v, b)
+    out = (VALUE_OFFSET + b).astype(np.int64)
+    out[0] = BOS
+    out[SEGMENTS_START : T - 1 : SEGMENT_STRIDE] = controls
+    out[T - 1] = EOS
+    return out
 
 
 def _decode_value(spec: ParamSpec, token: int, position: int) -> float | str:

@@ -235,3 +235,22 @@ def test_design_tokens_pass_the_mask_when_the_design_is_clear():
     t = design_to_tokens(d)
     assert accepts(t, geometric=True).all()
     assert compile_design(d).geometric_valid
+
+
+def test_bad_options_are_refused():
+    with pytest.raises(ValueError, match="margin_m"):
+        GeometryMaskConfig(margin_m=-0.001)
+    with pytest.raises(ValueError, match="margin_m"):
+        GeometryMaskConfig(margin_m=float("nan"))
+    with pytest.raises(ValueError, match="grid_side_m"):
+        GeometryMaskConfig(grid_side_m=0.3)
+    with pytest.raises(ValueError, match="geometric=False"):
+        GrammarBatch(2, geometry=GeometryMaskConfig())
+
+
+def test_allowed_returns_a_copy():
+    g = GrammarBatch(1, geometric=True)
+    m = g.allowed()
+    m[:] = False
+    g.step(np.array([VALUE_OFFSET]))  # still legal: the automaton kept its own mask
+    assert g.position == 2

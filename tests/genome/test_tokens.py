@@ -17,6 +17,7 @@ from backend.design import (
     Design,
     DesignError,
     sample_design,
+    sample_designs,
 )
 from backend.genome import (
     ACTIVATION_POSITIONS,
@@ -221,3 +222,42 @@ def test_over_25_segments_rejected():
     extra[-14] = EXTEND
     with pytest.raises(TokenError, match=r"position 365: expected EOS after 25 segments"):
         tokens_to_design(extra)
+
+
+def test_tokens_use_param_spec_bins_exactly():
+    """Every value token is ``ParamSpec.bin_of`` of the field, edges of the ranges included."""
+    for d in [*sample_designs(30, seed=9), _extreme("low"), _extreme("high")]:
+        t = design_to_tokens(d)
+        expect = [int(s.bin_of(getattr(d.hub, s.name))) for s in HUB_PARAMS]
+        for sp in d.spokes:
+            expect += [int(s.bin_of(getattr(sp, s.name))) for s in SPOKE_PARAMS if s.kind != "binary"]
+        got = [int(t[1 + i]) - VALUE_OFFSET for i in range(4)]
+        got += [
+            int(t[5 + 7 * i + j]) - VALUE_OFFSET
+            for i in range(5)
+            for j in range(7)
+            if SPOKE_PARAMS[j].kind != "binary"
+        ]
+        assert got == expect
+        for k, seg in enumerate(s for c in d.appendages for s in c):
+            row = t[41 + 13 * k : 53 + 13 * k] - VALUE_OFFSET
+            want = [
+                HINGE_AXES.index(seg.hinge_axis)
+                if s.kind == "categorical"
+                else int(s.bin_of(getattr(seg, s.name)))
+                for s in SEGMENT_PARAMS
+            ]
+            assert row.tolist() == want
+
+
+def _extreme(end: str) -> Design:
+    """Every continuous segment field at the low (or high) end of its range."""
+    pick = (lambda s: s.low) if end == "low" else (lambda s: s.high)
+    seg = segment(**{s.name: pick(s) for s in SEGMENT_PARAMS if s.kind == "continuous"})
+    d = design([[seg, seg], [seg]])
+    t = design_to_tokens(d)
+    # Lows land in bin 0, highs in the last bin (the range is inclusive at both ends).
+    conts = [j for j, s in enumerate(SEGMENT_PARAMS) if s.kind == "continuous"]
+    want = [0 if end == "low" else SEGMENT_PARAMS[j].bins - 1 for j in conts]
+    assert [int(t[54 + j]) - VALUE_OFFSET for j in conts] == want
+    return d
