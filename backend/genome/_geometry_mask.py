@@ -38,7 +38,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from backend.compiler import GRID_SIDE_M, GridSpec
-from backend.design import HUB_PARAMS, SEGMENT_PARAMS, SPOKE_FOOT_TO_TIP_M, SPOKE_PARAMS, ParamSpec
+from backend.design import (
+    HUB_PARAMS,
+    MAX_SEGMENTS,
+    SEGMENT_PARAMS,
+    SPOKE_FOOT_TO_TIP_M,
+    SPOKE_PARAMS,
+    ParamSpec,
+)
 from backend.genome._tokens import (
     EXTEND,
     MAX_LEN,
@@ -211,7 +218,7 @@ _U_DIR = _bend_matrices(_YP[..., 0], _YP[..., 1])[..., :, 0]
 _RESERVE_BEND = _bend_matrices(
     np.float64(_SEG_CENTRES[_YAW][_RESERVE_YAW_BIN]), np.float64(_SEG_CENTRES[_PITCH][_RESERVE_PITCH_BIN])
 )
-_N_SEG_MAX = (MAX_LEN - 1 - SEGMENTS_START) // SEGMENT_STRIDE
+_N_SEG_MAX = MAX_SEGMENTS
 
 
 class GeometryMask:
