@@ -365,23 +365,34 @@ class GeometryMask:
 
     def _root_table(self, i: int) -> np.ndarray:
         """(B, 64, 32): would spoke ``i``'s reservation, for each (elevation, length) bin, clear
-        the grid and the reservations of the active spokes before it?"""
-        h = self.hub
+        the grid and the reservations of the active spokes before it?
+
+        Rows with no active spoke before ``i`` get all True without computing: spoke tips
+        lie within 0.185 m of the centre, so a reservation reaches at most 0.185 + 0.031 +
+        0.006 + margin (≤ 0.05) < 0.3 m, inside any grid the config accepts (side ≥ 0.6 m).
+        """
+        table = np.ones((self.hub.shape[0], _N_EL, _N_SLEN), dtype=bool)
+        on_all = self.active[:, :i]
+        rows = np.flatnonzero(on_all.any(axis=1))
+        if not len(rows):
+            return table
+        h = self.hub[rows]
         el = _SPOKE_CENTRES[_EL][None, :, None]
         ln = _SPOKE_CENTRES[_SLEN][None, None, :]
         sh = (slice(None), None, None)
         tip, R = spoke_tips(h[sh + (_ASPECT,)], h[sh + (_RING,)], h[sh + (_HUB_R,)],
-                            self.spoke[:, i, _AZ][sh], el, ln)  # fmt: skip
+                            self.spoke[rows, i, _AZ][sh], el, ln)  # fmt: skip
         q0, q1 = self._reservation(tip, R)
-        on = self.active[:, :i]
+        on = on_all[rows]
         keep = np.flatnonzero(on.any(axis=0))
         rho = _RHO_MIN + self._margin + _EPS_M
         obstacles = (
-            self.res_p0[:, keep],
-            self.res_p1[:, keep],
+            self.res_p0[rows][:, keep],
+            self.res_p1[rows][:, keep],
             np.where(on[:, keep], rho, -np.inf),
         )
-        return self._capsule_ok(q0, q1, rho, obstacles)
+        table[rows] = self._capsule_ok(q0, q1, rho, obstacles)
+        return table
 
     @staticmethod
     def _reservation(tip: np.ndarray, R_base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

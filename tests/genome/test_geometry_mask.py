@@ -18,15 +18,19 @@ from backend.genome import (
     EXTEND,
     NEW_APPENDAGE,
     VALUE_OFFSET,
+    GeometryMask,
     GeometryMaskConfig,
     GrammarBatch,
     accepts,
     allowed_next,
     design_to_tokens,
+    sample_sequences,
     segment_bound_radius_m,
     segment_segment_distance,
     spoke_tips,
+    tokens_to_design,
 )
+from backend.genome._geometry_mask import _LEN_MIN, _RHO_MIN
 
 
 def _run(n: int, seed: int, *, geometric: bool) -> GrammarBatch:
@@ -254,3 +258,28 @@ def test_allowed_returns_a_copy():
     m[:] = False
     g.step(np.array([VALUE_OFFSET]))  # still legal: the automaton kept its own mask
     assert g.position == 2
+
+
+def test_reservations_always_fit_the_smallest_accepted_grid():
+    """The bound the root table relies on: every reservation lies inside a 0.6 m cube even
+    with the largest margin, for extreme hubs and every spoke direction and length."""
+    az = np.linspace(-math.pi, math.pi, 73)[:, None, None, None]
+    el = np.linspace(-0.99, 0.99, 41)[None, :, None, None]
+    ln = np.array([0.06, 0.08, 0.10])[None, None, :, None]
+    aspect = np.array([0.8, 3.0])[None, None, None, :]
+    tip, R = spoke_tips(aspect, 1.0, 0.05, az, el, ln)
+    q0, q1 = GeometryMask._reservation(tip, R)
+    reach = np.maximum(np.abs(q0).max(axis=-1), np.abs(q1).max(axis=-1)).max()
+    assert np.linalg.norm(tip, axis=-1).max() <= 0.185 + 1e-9
+    assert reach + _RHO_MIN + 0.05 < 0.3 and _LEN_MIN < 0.031 and _RHO_MIN < 0.0065
+
+
+@pytest.mark.slow
+def test_masked_sweep_is_valid_at_scale():
+    """300 masked sequences (the issue's measurement size) all geometrically valid; the same
+    count unmasked has a clear share of invalid ones (measured 0.10-0.13)."""
+    masked = sample_sequences(300, seed=1234, geometric=True)
+    assert all(compile_design(tokens_to_design(r)).geometric_valid for r in masked)
+    plain = sample_sequences(300, seed=1234)
+    share = np.mean([not compile_design(tokens_to_design(r)).geometric_valid for r in plain])
+    assert 0.04 <= share <= 0.25
