@@ -1,5 +1,19 @@
 """The latent genome: design tokens, grammar, geometric masking, encoder/decoder model."""
 
+from backend.genome._checkpoint import SHIPPED_MODEL as SHIPPED_MODEL
+from backend.genome._checkpoint import export_model as export_model
+from backend.genome._config import ABLATIONS as ABLATIONS
+from backend.genome._config import PROFILES as PROFILES
+from backend.genome._config import DataConfig as DataConfig
+from backend.genome._config import DecoderConfig as DecoderConfig
+from backend.genome._config import EncoderConfig as EncoderConfig
+from backend.genome._config import GenomeConfig as GenomeConfig
+from backend.genome._config import TrainConfig as TrainConfig
+from backend.genome._config import get_config as get_config
+from backend.genome._data import TOPOLOGY_SET as TOPOLOGY_SET
+from backend.genome._data import DesignSet as DesignSet
+from backend.genome._data import build_dataset as build_dataset
+from backend.genome._data import load_split as load_split
 from backend.genome._geometry_mask import GeometryMask as GeometryMask
 from backend.genome._geometry_mask import GeometryMaskConfig as GeometryMaskConfig
 from backend.genome._geometry_mask import segment_bound_radius_m as segment_bound_radius_m
@@ -10,6 +24,12 @@ from backend.genome._grammar import GrammarError as GrammarError
 from backend.genome._grammar import accepts as accepts
 from backend.genome._grammar import allowed_next as allowed_next
 from backend.genome._grammar import sample_sequences as sample_sequences
+from backend.genome._model import GenomeModel as GenomeModel
+from backend.genome._slerp import LATENT_DIM as LATENT_DIM
+from backend.genome._slerp import check_genomes as check_genomes
+from backend.genome._slerp import random_genome as random_genome
+from backend.genome._slerp import slerp as slerp
+from backend.genome._slerp import slerp4 as slerp4
 from backend.genome._tokens import ACTIVATION_POSITIONS as ACTIVATION_POSITIONS
 from backend.genome._tokens import BOS as BOS
 from backend.genome._tokens import EOS as EOS
@@ -32,3 +52,5 @@ from backend.genome._tokens import design_to_tokens as design_to_tokens
 from backend.genome._tokens import designs_to_tokens as designs_to_tokens
 from backend.genome._tokens import pad_batch as pad_batch
 from backend.genome._tokens import tokens_to_design as tokens_to_design
+from backend.genome._train import TrainResult as TrainResult
+from backend.genome._train import train as train

@@ -1,0 +1,224 @@
+"""Typed configuration of the genome model: data, encoder, decoder, training; named profiles.
+
+Two profiles (SPEC §6):
+
+- ``paper``: the paper's tables exactly (128³ voxels, widths 32→512 in a stem and four
+  stages of two residual blocks, graph width 128, fusion 512; decoder 4 layers × 384
+  wide, 8 heads, FF 1536; batch 400, 50 epochs, lr 1e-3, 10 % warm-up).
+- ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
+  has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
+  visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 160, 4 heads.
+
+Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
+``contrastive_weight`` 0 removes the contrastive term).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Where the designs come from and how they are voxelised."""
+
+    n_train: int = 100_000
+    """Training designs (the paper: 2M for ``paper``; SPEC: ~10⁵ for ``cpu``)."""
+    resolution: int = 32
+    """Voxels per side of the encoder's grid."""
+    oversample: int = 3
+    """The compiler runs at ``resolution * oversample`` and labels are max-pooled down,
+    so thin parts that fall between coarse voxel centres still mark their voxels."""
+    shard_size: int = 2000
+    """Designs per cached shard file."""
+    seed: int = 0
+    """Seed of the training stream; the test sets use disjoint seed streams."""
+    workers: int = 2
+    """Processes that build shards (the machine has 2 cores)."""
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """Voxel CNN + kinematic-graph network → 32 numbers."""
+
+    stem_width: int = 16
+    """Channels after the stride-2 stem convolution."""
+    stage_widths: tuple[int, ...] = (32, 64, 128)
+    """Channels of each residual stage; each stage halves the grid once."""
+    blocks_per_stage: int = 1
+    """Residual blocks per stage (the first one downsamples)."""
+    graph_width: int = 64
+    """Width of the graph network's node states and readout."""
+    graph_rounds: int = 3
+    """Rounds of message passing (mean over neighbours, both directions)."""
+    fusion_width: int = 256
+    """Width of the two fusion layers."""
+    latent_dim: int = 32
+    """Size of the genome z."""
+
+
+@dataclass(frozen=True)
+class DecoderConfig:
+    """Pre-norm transformer decoder conditioned on 8 memory vectors from z."""
+
+    width: int = 160
+    """Model width d."""
+    layers: int = 3
+    """Decoder layers."""
+    heads: int = 4
+    """Attention heads (width must divide by it)."""
+    ff: int = 640
+    """Hidden width of the GELU feed-forward."""
+    memory: int = 8
+    """Memory vectors made from z by one linear layer."""
+    dropout: float = 0.0
+    """Dropout in attention and feed-forward (the paper states none)."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation, loss and logging."""
+
+    batch: int = 48
+    """Designs per step N (the contrastive batch has 2N genomes)."""
+    steps: int = 6000
+    """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
+    lr: float = 1e-3
+    """Peak learning rate."""
+    warmup_frac: float = 0.1
+    """Fraction of ``steps`` of linear warm-up (the paper: 5 of 50 epochs)."""
+    weight_decay: float = 1e-6
+    """AdamW weight decay."""
+    grad_clip: float = 10.0
+    """Gradient norm clip."""
+    temperature: float = 0.5
+    """NT-Xent temperature τ."""
+    contrastive_weight: float = 1.0
+    """Weight of the NT-Xent term (0: the "w/o L_con" ablation)."""
+    reconstruction_weight: float = 1.0
+    """λ, the weight of the next-token cross-entropy."""
+    kl_weight: float = 1e-3
+    """β of the KL term when ``latent == "vae"``."""
+    latent: Literal["sphere", "euclidean", "vae"] = "sphere"
+    """``sphere``: z on S³¹ (ours); ``euclidean``: no normalisation; ``vae``: Gaussian latent."""
+    precision: Literal["fp32", "bf16"] = "bf16"
+    """``bf16`` runs forward passes under CPU bf16 autocast (measured faster here)."""
+    log_every: int = 20
+    """Steps between metric rows in ``metrics.csv``."""
+    checkpoint_every_s: float = 180.0
+    """Seconds between checkpoints (also written at the end and on Ctrl-C)."""
+    threads: int = 2
+    """torch intra-op threads."""
+    seed: int = 0
+    """Seed of model init, augmentation and batch order."""
+
+
+@dataclass(frozen=True)
+class GenomeConfig:
+    """Everything a run needs; saved resolved as ``config.json`` in the run directory."""
+
+    profile: str = "cpu"
+    """Name of the preset this config came from."""
+    data: DataConfig = field(default_factory=DataConfig)
+    encoder: EncoderConfig = field(default_factory=EncoderConfig)
+    decoder: DecoderConfig = field(default_factory=DecoderConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GenomeConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them."""
+        subs = {"data": DataConfig, "encoder": EncoderConfig, "decoder": DecoderConfig, "train": TrainConfig}
+        known = {f.name for f in dataclasses.fields(cls)}
+        extra = set(d) - known
+        if extra:
+            raise ValueError(f"unknown config keys: {sorted(extra)}")
+        kw: dict[str, Any] = {"profile": d.get("profile", "cpu")}
+        for name, sub in subs.items():
+            raw = dict(d.get(name, {}))
+            names = {f.name for f in dataclasses.fields(sub)}
+            bad = set(raw) - names
+            if bad:
+                raise ValueError(f"unknown {name} config keys: {sorted(bad)}")
+            for f in dataclasses.fields(sub):
+                if f.name in raw and isinstance(raw[f.name], list):
+                    raw[f.name] = tuple(raw[f.name])
+            kw[name] = sub(**raw)
+        return cls(**kw)
+
+    def replace(self, **sections: Any) -> GenomeConfig:
+        """Copy with fields of sections changed: ``cfg.replace(train={"steps": 10})``."""
+        kw: dict[str, Any] = {}
+        for name, changes in sections.items():
+            if name == "profile":
+                kw[name] = changes
+                continue
+            kw[name] = dataclasses.replace(getattr(self, name), **changes)
+        return dataclasses.replace(self, **kw)
+
+
+def _paper() -> GenomeConfig:
+    return GenomeConfig(
+        profile="paper",
+        data=DataConfig(n_train=2_000_000, resolution=128, oversample=1, shard_size=5000),
+        encoder=EncoderConfig(
+            stem_width=32,
+            stage_widths=(64, 128, 256, 512),
+            blocks_per_stage=2,
+            graph_width=128,
+            graph_rounds=3,
+            fusion_width=512,
+        ),
+        decoder=DecoderConfig(width=384, layers=4, heads=8, ff=1536, memory=8),
+        # 31,200 steps of 3,200 designs (8 GPUs × 400) = 50 epochs of 2M.
+        train=TrainConfig(batch=3200, steps=31_200, lr=1e-3, warmup_frac=0.1, precision="bf16"),
+    )
+
+
+def _cpu() -> GenomeConfig:
+    return GenomeConfig(profile="cpu")
+
+
+def _tiny() -> GenomeConfig:
+    """For tests: seconds per step on one core."""
+    return GenomeConfig(
+        profile="tiny",
+        data=DataConfig(n_train=64, resolution=16, oversample=2, shard_size=32, workers=1),
+        encoder=EncoderConfig(
+            stem_width=4, stage_widths=(8, 16), blocks_per_stage=1, graph_width=16, fusion_width=32
+        ),
+        decoder=DecoderConfig(width=32, layers=2, heads=2, ff=64),
+        train=TrainConfig(batch=8, steps=6, log_every=1, precision="fp32", threads=1),
+    )
+
+
+PROFILES = {"paper": _paper, "cpu": _cpu, "tiny": _tiny}
+"""Named presets; ``tiny`` exists for tests."""
+
+ABLATIONS: dict[str, dict[str, Any]] = {
+    "ours": {},
+    "no_sphere": {"latent": "euclidean"},
+    "no_contrastive": {"contrastive_weight": 0.0},
+    "vae": {"latent": "vae", "contrastive_weight": 0.0},
+}
+"""The paper's latent ablations as ``train`` overrides."""
+
+
+def get_config(profile: str = "cpu", *, ablation: str = "ours") -> GenomeConfig:
+    """The named profile with an ablation applied; unknown names raise ``ValueError``."""
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose from {sorted(PROFILES)}")
+    if ablation not in ABLATIONS:
+        raise ValueError(f"unknown ablation {ablation!r}; choose from {sorted(ABLATIONS)}")
+    cfg = PROFILES[profile]()
+    if ABLATIONS[ablation]:
+        cfg = cfg.replace(train=ABLATIONS[ablation])
+    return cfg

@@ -1,0 +1,367 @@
+"""Training and test data: designs by the paper's procedure, voxelised, in cached shards.
+
+A shard is one ``.npz`` file of ``n`` designs holding, per design:
+
+- the design JSON (``design_json`` bytes + ``design_offsets``), from which tokens come;
+- the voxel grid in sparse form: flat indices (``vox_index``, C order over
+  ``(x, y, z)`` of a ``resolution``³ grid) and part labels (``vox_label``: 1 root,
+  ``2 + n`` segment ``n`` in appendage-major order), with ``vox_offsets``;
+- the kinematic graph's node features (``graph_feat`` (M, 6): position m, unit hinge
+  axis, world frame) with ``graph_offsets``;
+- ``counts`` (n, 5): segments per appendage (0 padded), ``volume_m3``, ``length_m``,
+  ``geometric_valid``.
+
+Labels, not channels, are stored so that augmentation can drop a segment and the
+two channels (SPEC §4) follow from labels and counts (:func:`label_channels`). The
+compiler runs at ``resolution * oversample`` and labels are max-pooled over each
+``oversample``³ block (segments win over root, later parts over earlier ones), so a
+1 cm segment still marks the 2 cm voxels it passes through.
+
+Seed streams are disjoint by construction (``numpy`` ``SeedSequence`` entropy
+``[seed, stream, index]``): stream 0 the training shards, 1 the test set, 2 the
+topology set, so no held-out design is ever a training design.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from backend.compiler import compile_design
+from backend.design import Design, sample_design
+
+TRAIN_STREAM, TEST_STREAM, TOPOLOGY_STREAM = 0, 1, 2
+"""Seed-stream ids (second entry of the seed sequence)."""
+
+TOPOLOGY_SET: tuple[tuple[int, ...], ...] = (
+    (3,), (8,), (14,),
+    (2, 2), (4, 3), (7, 6),
+    (2, 2, 2), (3, 3, 2), (4, 4, 4), (6, 5, 5),
+    (2, 2, 2, 2), (3, 3, 3, 2), (5, 4, 4, 4),
+    (2, 2, 2, 2, 2), (3, 3, 2, 2, 2), (4, 4, 4, 3, 3), (4, 4, 4, 4, 4),
+)  # fmt: skip
+"""The 17 topologies of the 10-NN evaluation set (the paper does not list its 17; these
+span 1-5 appendages and 2-20 joints, 3-4 per appendage count)."""
+
+
+def voxel_labels(design: Design, *, resolution: int, oversample: int) -> tuple[np.ndarray, dict]:
+    """Part labels (R, R, R) uint8 of ``design`` on a ``resolution``³ grid, and facts.
+
+    The compiler runs at ``resolution * oversample``; each coarse voxel takes the
+    largest label in its block. Facts: ``volume_m3``, ``length_m``, ``geometric_valid``,
+    ``graph_feat`` (N, 6) float32.
+    """
+    fine = resolution * oversample
+    cd = compile_design(design, resolution=fine)
+    lab = cd.labels
+    if oversample > 1:
+        r, o = resolution, oversample
+        lab = lab.reshape(r, o, r, o, r, o).max(axis=(1, 3, 5))
+    facts = {
+        "volume_m3": cd.volume_m3,
+        "length_m": design.appendage_length_m,
+        "geometric_valid": cd.geometric_valid,
+        "graph_feat": cd.graph.features,
+    }
+    return lab.astype(np.uint8), facts
+
+
+def build_records(designs: Sequence[Design], *, resolution: int, oversample: int) -> dict[str, np.ndarray]:
+    """The shard arrays (see module docstring) of ``designs``."""
+    js, vi, vl, gf, counts, vol, length, gval = [], [], [], [], [], [], [], []
+    for d in designs:
+        lab, f = voxel_labels(d, resolution=resolution, oversample=oversample)
+        flat = lab.ravel()
+        idx = np.flatnonzero(flat)
+        vi.append(idx.astype(np.uint32))
+        vl.append(flat[idx])
+        gf.append(f["graph_feat"])
+        js.append(d.to_json().encode())
+        c = np.zeros(5, dtype=np.int8)
+        c[: d.n_appendages] = [len(a) for a in d.appendages]
+        counts.append(c)
+        vol.append(f["volume_m3"])
+        length.append(f["length_m"])
+        gval.append(f["geometric_valid"])
+
+    def offsets(parts: list) -> np.ndarray:
+        return np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
+
+    return {
+        "design_json": np.frombuffer(b"".join(js), dtype=np.uint8),
+        "design_offsets": offsets(js),
+        "vox_index": np.concatenate(vi) if vi else np.zeros(0, np.uint32),
+        "vox_label": np.concatenate(vl) if vl else np.zeros(0, np.uint8),
+        "vox_offsets": offsets(vi),
+        "graph_feat": np.concatenate(gf) if gf else np.zeros((0, 6), np.float32),
+        "graph_offsets": offsets(gf),
+        "counts": np.stack(counts) if counts else np.zeros((0, 5), np.int8),
+        "volume_m3": np.asarray(vol, dtype=np.float64),
+        "length_m": np.asarray(length, dtype=np.float64),
+        "geometric_valid": np.asarray(gval, dtype=bool),
+        "resolution": np.asarray(resolution),
+    }
+
+
+def _save_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def _rng(seed: int, stream: int, index: int) -> np.random.Generator:
+    return np.random.default_rng([seed, stream, index])
+
+
+@dataclass(frozen=True)
+class _ShardJob:
+    path: Path
+    seed: int
+    stream: int
+    index: int
+    n: int
+    resolution: int
+    oversample: int
+    topology: tuple[int, ...] | None = None
+
+
+def _run_job(job: _ShardJob) -> str:
+    rng = _rng(job.seed, job.stream, job.index)
+    if job.topology is None:
+        designs = [sample_design(rng) for _ in range(job.n)]
+    else:
+        designs = [
+            sample_design(rng, segment_counts=[int(c) for c in rng.permutation(job.topology)])
+            for _ in range(job.n)
+        ]
+    _save_atomic(job.path, build_records(designs, resolution=job.resolution, oversample=job.oversample))
+    return job.path.name
+
+
+def _run_jobs(jobs: list[_ShardJob], workers: int, progress: bool) -> None:
+    todo = [j for j in jobs if not j.path.exists()]  # finished shards are kept: resumable
+    if not todo:
+        return
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="shards", unit="shard")
+    if workers <= 1:
+        for j in todo:
+            _run_job(j)
+            if bar:
+                bar.update(1)
+    else:
+        with get_context("fork").Pool(workers) as pool:
+            for _ in pool.imap_unordered(_run_job, todo):
+                if bar:
+                    bar.update(1)
+    if bar:
+        bar.close()
+
+
+def build_dataset(
+    root: str | Path,
+    *,
+    n_train: int,
+    n_test: int = 2000,
+    n_topology_per_count: int = 900,
+    resolution: int = 32,
+    oversample: int = 3,
+    shard_size: int = 2000,
+    seed: int = 0,
+    workers: int = 2,
+    progress: bool = True,
+) -> Path:
+    """Write (or finish writing) the shards of a dataset under ``root``.
+
+    Layout: ``root/train/shard_00000.npz`` …, ``root/test/shard_00000.npz`` … (``n_test``
+    designs), ``root/topology/topo_00.npz`` … (one per :data:`TOPOLOGY_SET` entry, with
+    ``n_topology_per_count`` designs per appendage count split over that count's
+    topologies), and ``root/meta.json``. Existing shards are skipped, so an interrupted
+    build resumes; a ``meta.json`` that disagrees with the arguments raises ``ValueError``.
+    """
+    root = Path(root)
+    meta = {
+        "format": "morpho.genome-data/1",
+        "n_train": n_train,
+        "n_test": n_test,
+        "n_topology_per_count": n_topology_per_count,
+        "resolution": resolution,
+        "oversample": oversample,
+        "shard_size": shard_size,
+        "seed": seed,
+        "topologies": [list(t) for t in TOPOLOGY_SET],
+    }
+    root.mkdir(parents=True, exist_ok=True)
+    meta_path = root / "meta.json"
+    if meta_path.exists():
+        old = json.loads(meta_path.read_text())
+        if old != meta:
+            diff = sorted(k for k in meta if old.get(k) != meta[k])
+            raise ValueError(f"{root} holds a dataset built with other settings ({', '.join(diff)})")
+    else:
+        meta_path.write_text(json.dumps(meta, indent=2))
+    jobs: list[_ShardJob] = []
+    for name, stream, total in (("test", TEST_STREAM, n_test), ("train", TRAIN_STREAM, n_train)):
+        (root / name).mkdir(exist_ok=True)
+        for i, start in enumerate(range(0, total, shard_size)):
+            n = min(shard_size, total - start)
+            jobs.append(
+                _ShardJob(root / name / f"shard_{i:05d}.npz", seed, stream, i, n, resolution, oversample)
+            )
+    (root / "topology").mkdir(exist_ok=True)
+    per_count = {k: [t for t in TOPOLOGY_SET if len(t) == k] for k in range(1, 6)}
+    for ti, topo in enumerate(TOPOLOGY_SET):
+        group = per_count[len(topo)]
+        share = n_topology_per_count // len(group) + (group.index(topo) < n_topology_per_count % len(group))
+        jobs.append(
+            _ShardJob(
+                root / "topology" / f"topo_{ti:02d}.npz",
+                seed,
+                TOPOLOGY_STREAM,
+                ti,
+                share,
+                resolution,
+                oversample,
+                topology=topo,
+            )
+        )
+    # Held-out sets first, so an evaluation can start before the training data is done.
+    _run_jobs(jobs, workers, progress)
+    return root
+
+
+@dataclass
+class DesignSet:
+    """Shards of one split loaded into memory (concatenated, offsets rebased)."""
+
+    resolution: int
+    design_json: np.ndarray
+    design_offsets: np.ndarray
+    vox_index: np.ndarray
+    vox_label: np.ndarray
+    vox_offsets: np.ndarray
+    graph_feat: np.ndarray
+    graph_offsets: np.ndarray
+    counts: np.ndarray
+    volume_m3: np.ndarray
+    length_m: np.ndarray
+    geometric_valid: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.counts)
+
+    def design(self, i: int) -> Design:
+        """Design ``i`` (parsed from its JSON)."""
+        a, b = self.design_offsets[i], self.design_offsets[i + 1]
+        return Design.from_json(self.design_json[a:b].tobytes())
+
+    def designs(self) -> list[Design]:
+        return [self.design(i) for i in range(len(self))]
+
+    def subset(self, idx: np.ndarray) -> DesignSet:
+        """Designs ``idx`` of this set, as a new set."""
+        idx = np.asarray(idx, dtype=np.int64)
+
+        def take(data: np.ndarray, off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            lens = off[idx + 1] - off[idx]
+            new_off = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
+            gather = np.repeat(off[idx] - new_off[:-1], lens) + np.arange(new_off[-1])
+            return data[gather], new_off
+
+        dj, do = take(self.design_json, self.design_offsets)
+        vi, vo = take(self.vox_index, self.vox_offsets)
+        vl, _ = take(self.vox_label, self.vox_offsets)
+        gf, go = take(self.graph_feat, self.graph_offsets)
+        return DesignSet(
+            resolution=self.resolution,
+            design_json=dj,
+            design_offsets=do,
+            vox_index=vi,
+            vox_label=vl,
+            vox_offsets=vo,
+            graph_feat=gf,
+            graph_offsets=go,
+            counts=self.counts[idx],
+            volume_m3=self.volume_m3[idx],
+            length_m=self.length_m[idx],
+            geometric_valid=self.geometric_valid[idx],
+        )
+
+    @classmethod
+    def from_arrays(cls, parts: list[dict[str, np.ndarray]]) -> DesignSet:
+        """Concatenate shard dicts (as written by :func:`build_records`)."""
+        if not parts:
+            raise ValueError("no shards to load")
+        res = {int(p["resolution"]) for p in parts}
+        if len(res) != 1:
+            raise ValueError(f"shards of different resolutions {sorted(res)}")
+
+        def cat_off(key: str, data_key: str) -> np.ndarray:
+            outs, base = [np.zeros(1, np.int64)], 0
+            for p in parts:
+                outs.append(p[key][1:] + base)
+                base += len(p[data_key])
+            return np.concatenate(outs)
+
+        cat = {
+            k: np.concatenate([p[k] for p in parts])
+            for k in (
+                "design_json",
+                "vox_index",
+                "vox_label",
+                "graph_feat",
+                "counts",
+                "volume_m3",
+                "length_m",
+                "geometric_valid",
+            )
+        }
+        return cls(
+            resolution=res.pop(),
+            design_offsets=cat_off("design_offsets", "design_json"),
+            vox_offsets=cat_off("vox_offsets", "vox_index"),
+            graph_offsets=cat_off("graph_offsets", "graph_feat"),
+            **cat,
+        )
+
+    @classmethod
+    def load(cls, paths: Sequence[str | Path]) -> DesignSet:
+        """Load shard files (in the given order)."""
+        parts = []
+        for p in paths:
+            with np.load(p) as z:
+                parts.append({k: z[k] for k in z.files})
+        return cls.from_arrays(parts)
+
+    @classmethod
+    def from_designs(cls, designs: Sequence[Design], *, resolution: int, oversample: int) -> DesignSet:
+        """Voxelise ``designs`` in this process (for encoding user designs)."""
+        return cls.from_arrays([build_records(designs, resolution=resolution, oversample=oversample)])
+
+
+def load_split(root: str | Path, split: str, *, limit: int | None = None) -> DesignSet:
+    """``train``, ``test`` or ``topology`` of a dataset built by :func:`build_dataset`.
+
+    ``limit`` keeps the first designs only (whole shards are read).
+    """
+    root = Path(root)
+    pattern = "topo_*.npz" if split == "topology" else "shard_*.npz"
+    paths = sorted((root / split).glob(pattern))
+    if not paths:
+        raise FileNotFoundError(f"{root / split}: no shards (build the dataset first)")
+    if limit is not None and split != "topology":
+        # Shards are equal-sized except the last; read only as many as needed.
+        with np.load(paths[0]) as z:
+            per = len(z["counts"])
+        paths = paths[: max(1, -(-limit // per))]
+    ds = DesignSet.load(paths)
+    return ds if limit is None else ds.subset(np.arange(min(limit, len(ds))))

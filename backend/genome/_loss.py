@@ -1,0 +1,42 @@
+"""Losses: NT-Xent (SimCLR) on genome pairs and the per-sequence next-token cross-entropy."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F  # noqa: N812 (the torch convention)
+
+from backend.genome._tokens import PAD
+
+
+def nt_xent(z1: torch.Tensor, z2: torch.Tensor, *, temperature: float = 0.5) -> torch.Tensor:
+    """NT-Xent of N pairs (z1[i], z2[i]), each (N, D); scalar.
+
+    With the 2N genomes u = [z1; z2] and cosine similarity s_ik (the vectors are
+    normalised here, so the ablation without the sphere uses the same loss),
+
+        l(i, j) = -log( exp(s_ij / τ) / Σ_{k ≠ i} exp(s_ik / τ) ),
+
+    averaged over both directions of all N pairs (paper Appx. B.4).
+    """
+    if z1.shape != z2.shape or z1.ndim != 2:
+        raise ValueError(
+            f"expected two (N, D) tensors of one shape, got {tuple(z1.shape)}, {tuple(z2.shape)}"
+        )
+    n = z1.shape[0]
+    u = F.normalize(torch.cat([z1, z2]).float(), dim=1)
+    sim = u @ u.T / temperature
+    sim = sim.masked_fill(torch.eye(2 * n, dtype=torch.bool), float("-inf"))
+    target = torch.cat([torch.arange(n, 2 * n), torch.arange(n)])
+    return F.cross_entropy(sim, target)
+
+
+def sequence_ce(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """Next-token cross-entropy: mean over each sequence's T real targets, then over the batch.
+
+    ``logits`` (B, T, V) predict ``targets`` (B, T) (the input shifted by one); PAD
+    targets are ignored. Returns (B,) per-sequence losses.
+    """
+    b, t, v = logits.shape
+    ce = F.cross_entropy(logits.float().reshape(b * t, v), targets.reshape(-1), reduction="none").view(b, t)
+    real = (targets != PAD).float()
+    return (ce * real).sum(1) / real.sum(1).clamp_min(1.0)

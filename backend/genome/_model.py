@@ -1,0 +1,180 @@
+"""The genome model for use: load a checkpoint, encode designs to genomes, decode genomes.
+
+``GenomeModel.load()`` with no path loads the shipped CPU model
+(``models/genome-cpu/genome.pt``). Genomes are (N, 32) float32 arrays; for the ``sphere``
+latent they are unit vectors (z ∈ S³¹) and :meth:`GenomeModel.decode` normalises its
+input, so any non-zero vector names a point on the sphere.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from backend.design import Design
+from backend.genome._batch import AugmentConfig, augment, collate
+from backend.genome._checkpoint import SHIPPED_MODEL, read
+from backend.genome._config import GenomeConfig
+from backend.genome._data import DesignSet
+from backend.genome._decoder import Decoder
+from backend.genome._grammar import GrammarBatch
+from backend.genome._net import GenomeNet
+from backend.genome._slerp import check_genomes
+from backend.genome._tokens import BOS, MAX_LEN, PAD, tokens_to_design
+
+
+@torch.inference_mode()
+def generate(
+    decoder: Decoder,
+    z: torch.Tensor,
+    *,
+    geometric: bool,
+    greedy: bool = True,
+    generator: torch.Generator | None = None,
+    temperature: float = 1.0,
+) -> np.ndarray:
+    """Grammar-masked autoregressive decoding with a KV cache: (B, D) → tokens (B, MAX_LEN).
+
+    Every row follows the grammar (:class:`GrammarBatch`, with geometric masking if asked),
+    so each row decodes to a design. Rows that have ended are dropped from the cache.
+    Greedy takes the most likely legal token; otherwise tokens are sampled from the
+    masked softmax at ``temperature``.
+    """
+    b = z.shape[0]
+    g = GrammarBatch(b, geometric=geometric)
+    cache = decoder.start(z)
+    live = torch.arange(b)  # rows held in the cache
+    logits = decoder.step(cache, torch.full((b,), BOS, dtype=torch.long))
+    while not g.finished:
+        allowed = torch.from_numpy(g.allowed()[live.numpy()])
+        lg = logits.float().masked_fill(~allowed, float("-inf"))
+        if greedy:
+            pick = lg.argmax(-1)
+        else:
+            probs = torch.softmax(lg / temperature, dim=-1)
+            pick = torch.multinomial(probs, 1, generator=generator).squeeze(1)
+        tok = np.full(b, PAD, dtype=np.int64)
+        tok[live.numpy()] = pick.numpy()
+        g.step(tok)
+        if g.finished or g.position >= MAX_LEN:
+            break
+        still = torch.from_numpy(~g.done[live.numpy()])
+        if not bool(still.all()):
+            decoder.keep(cache, torch.nonzero(still).squeeze(1))
+            live, pick = live[still], pick[still]
+        logits = decoder.step(cache, pick)
+    return g.tokens.copy()
+
+
+class GenomeModel:
+    """A trained encoder/decoder pair (inference only, CPU)."""
+
+    def __init__(self, net: GenomeNet, *, source: str = "") -> None:
+        self.net = net.eval()
+        self.source = source
+        """Where the weights came from (a path)."""
+
+    @property
+    def config(self) -> GenomeConfig:
+        return self.net.cfg
+
+    @property
+    def latent_dim(self) -> int:
+        return self.net.cfg.encoder.latent_dim
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> GenomeModel:
+        """Load a model or training checkpoint (a file, or a run directory); None: the shipped one.
+
+        Raises ``FileNotFoundError`` when there is no such file and ``ValueError`` when
+        the file is not a genome checkpoint.
+        """
+        p = Path(path) if path is not None else SHIPPED_MODEL
+        ck = read(p)
+        cfg = GenomeConfig.from_dict(ck["config"])
+        net = GenomeNet(cfg)
+        net.load_state_dict(ck["model"])
+        return cls(net, source=str(p))
+
+    def voxelise(self, designs: list[Design]) -> DesignSet:
+        """The encoder's input of ``designs`` (compiled at the model's grid)."""
+        d = self.config.data
+        return DesignSet.from_designs(designs, resolution=d.resolution, oversample=d.oversample)
+
+    @torch.inference_mode()
+    def encode_set(
+        self, ds: DesignSet, *, batch_size: int = 128, augment_seed: int | None = None
+    ) -> np.ndarray:
+        """Genomes (N, 32) float32 of a voxelised set; ``augment_seed`` encodes augmented
+        copies instead (the paper's augmentations without segment removal)."""
+        if len(ds) and ds.resolution != self.config.data.resolution:
+            raise ValueError(
+                f"set is voxelised at {ds.resolution}³, the model reads {self.config.data.resolution}³"
+            )
+        out = np.zeros((len(ds), self.latent_dim), dtype=np.float32)
+        gen = torch.Generator().manual_seed(augment_seed) if augment_seed is not None else None
+        for s in range(0, len(ds), batch_size):
+            idx = np.arange(s, min(s + batch_size, len(ds)))
+            batch = collate(ds, idx)
+            if gen is not None:
+                batch = augment(batch, gen, AugmentConfig(), allow_removal=False)
+            out[idx] = self.net.encode(batch).numpy()
+        return out
+
+    def encode(self, designs: list[Design]) -> np.ndarray:
+        """Genomes of ``designs``: (N, 32) float32 (unit vectors for the sphere latent)."""
+        if not designs:
+            return np.zeros((0, self.latent_dim), dtype=np.float32)
+        if not all(isinstance(d, Design) for d in designs):
+            raise TypeError("encode expects a list of Design")
+        return self.encode_set(self.voxelise(list(designs)))
+
+    def decode_tokens(
+        self,
+        z: np.ndarray,
+        *,
+        geometric_masking: bool = True,
+        greedy: bool = True,
+        seed: int | None = None,
+        batch_size: int = 64,
+        temperature: float = 1.0,
+    ) -> np.ndarray:
+        """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,)."""
+        a = check_genomes(z, dim=self.latent_dim)
+        if self.config.train.latent == "sphere":
+            a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        gen = torch.Generator().manual_seed(seed) if seed is not None else None
+        if not greedy and gen is None:
+            gen = torch.Generator().manual_seed(int(np.random.SeedSequence().entropy % 2**63))
+        zt = torch.from_numpy(a.astype(np.float32))
+        parts = [
+            generate(
+                self.net.decoder,
+                zt[s : s + batch_size],
+                geometric=geometric_masking,
+                greedy=greedy,
+                generator=gen,
+                temperature=temperature,
+            )
+            for s in range(0, len(zt), batch_size)
+        ]
+        return np.concatenate(parts)
+
+    def decode(
+        self,
+        z: np.ndarray,
+        *,
+        geometric_masking: bool = True,
+        greedy: bool = True,
+        seed: int | None = None,
+    ) -> list[Design]:
+        """Designs of genomes ``z`` (N, 32) or (32,) (normalised first for the sphere latent).
+
+        ``geometric_masking`` keeps decoded bodies inside the grid and appendages apart;
+        ``greedy`` takes the most likely token, else samples (``seed`` fixes the draw).
+        Bad genomes (wrong length, NaN, zero vector) raise ``ValueError``.
+        """
+        tokens = self.decode_tokens(z, geometric_masking=geometric_masking, greedy=greedy, seed=seed)
+        return [tokens_to_design(t) for t in tokens]

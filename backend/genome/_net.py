@@ -1,0 +1,130 @@
+"""The trainable network: encoder, latent head (sphere | Euclidean | VAE) and decoder."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812 (the torch convention)
+from torch import nn
+
+from backend.genome._batch import Batch, augment
+from backend.genome._config import GenomeConfig
+from backend.genome._decoder import Decoder
+from backend.genome._encoder import Encoder
+from backend.genome._loss import nt_xent, sequence_ce
+from backend.genome._tokens import MAX_LEN, POSITION_BINS, POSITION_IS_CONTROL, VALUE_OFFSET, VOCAB_SIZE
+
+EOS_TOKEN, NEW_APPENDAGE_TOKEN, EXTEND_TOKEN = 2, 3, 4
+
+
+def position_mask() -> torch.Tensor:
+    """(MAX_LEN, VOCAB) bool: tokens that can ever follow at each position.
+
+    Row t is the set of tokens admissible as the token *at* position t: value tokens of
+    the parameter's bins, or a control token / EOS at control positions. It is the static
+    part of the grammar (the parameter due depends on the position alone); training masks
+    logits with it so the loss is spent on real choices.
+    """
+    m = np.zeros((MAX_LEN, VOCAB_SIZE), dtype=bool)
+    for t in range(1, MAX_LEN):
+        if POSITION_IS_CONTROL[t]:
+            m[t, [EOS_TOKEN, NEW_APPENDAGE_TOKEN, EXTEND_TOKEN]] = True
+        else:
+            m[t, VALUE_OFFSET : VALUE_OFFSET + int(POSITION_BINS[t])] = True
+    return torch.from_numpy(m)
+
+
+@dataclass
+class LossParts:
+    """One step's loss and its terms (floats for logging)."""
+
+    total: torch.Tensor
+    contrastive: float
+    reconstruction: float
+    kl: float
+    token_accuracy: float
+
+
+class GenomeNet(nn.Module):
+    """Encoder + latent head + decoder, configured by a :class:`GenomeConfig`."""
+
+    def __init__(self, cfg: GenomeConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        d = cfg.encoder.latent_dim
+        self.vae = cfg.train.latent == "vae"
+        self.encoder = Encoder(cfg.encoder, out=2 * d if self.vae else d)
+        self.decoder = Decoder(cfg.decoder, latent_dim=d)
+        self.register_buffer("pos_mask", position_mask(), persistent=False)
+
+    def encode_raw(self, batch: Batch) -> torch.Tensor:
+        """(B, D) or (B, 2D) for the VAE (mean, log-variance): encoder output."""
+        return self.encoder(batch.channels(), batch.nodes, batch.node_mask, batch.adjacency())
+
+    def genome(self, raw: torch.Tensor) -> torch.Tensor:
+        """The deterministic genome of raw encoder output: unit z (sphere), z, or the VAE mean."""
+        d = self.cfg.encoder.latent_dim
+        if self.vae:
+            return raw[:, :d]
+        if self.cfg.train.latent == "sphere":
+            return F.normalize(raw, dim=1)
+        return raw
+
+    def encode(self, batch: Batch) -> torch.Tensor:
+        """(B, D) genomes (unit vectors for the ``sphere`` latent)."""
+        return self.genome(self.encode_raw(batch).float())
+
+    def logits(self, z: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        """Teacher-forced logits (B, T-1, V) for ``tokens`` (B, T), position-masked."""
+        out = self.decoder(z, tokens[:, :-1])
+        mask = self.pos_mask[1 : tokens.shape[1]]
+        return out.float().masked_fill(~mask, -1e9)
+
+    def loss(self, batch: Batch, gen: torch.Generator, *, chunks: int = 2) -> LossParts:
+        """Contrastive + λ·reconstruction (+ β·KL for the VAE) of one training batch."""
+        tc = self.cfg.train
+        d = self.cfg.encoder.latent_dim
+        raw = self.encode_raw(batch).float()
+        kl = torch.zeros(())
+        if self.vae:
+            mu, logvar = raw[:, :d], raw[:, d:].clamp(-10, 10)
+            z = mu + torch.randn(mu.shape, generator=gen) * torch.exp(0.5 * logvar)
+            kl = 0.5 * (mu.pow(2) + logvar.exp() - 1 - logvar).sum(1).mean()
+        else:
+            z = self.genome(raw)
+        con = torch.zeros(())
+        if tc.contrastive_weight > 0:
+            copy = augment(batch, gen)
+            z2 = self.genome(self.encode_raw(copy).float())
+            con = nt_xent(z if not self.vae else raw[:, :d], z2, temperature=tc.temperature)
+        # Sort by length and split so each chunk pads only to its own longest sequence.
+        tokens = batch.tokens
+        assert tokens is not None
+        lengths = (tokens != 0).sum(1)
+        order = torch.argsort(lengths, descending=True)
+        rec_sum = torch.zeros(())
+        correct, total = 0, 0
+        for part in torch.tensor_split(order, min(chunks, len(order))):
+            # Widths rounded up to a multiple of 32: few distinct shapes, so the CPU
+            # kernels (oneDNN) made for each shape are reused instead of rebuilt.
+            width = min(int(tokens.shape[1]), -(-int(lengths[part].max()) // 32) * 32)
+            tk = tokens[part, :width]
+            lg = self.logits(z[part], tk)
+            tgt = tk[:, 1:]
+            rec_sum = rec_sum + sequence_ce(lg, tgt).sum()
+            real = tgt != 0
+            correct += int(((lg.argmax(-1) == tgt) & real).sum())
+            total += int(real.sum())
+        rec = rec_sum / len(order)
+        total_loss = (
+            tc.contrastive_weight * con + tc.reconstruction_weight * rec + tc.kl_weight * kl * self.vae
+        )
+        return LossParts(
+            total=total_loss,
+            contrastive=float(con.detach()),
+            reconstruction=float(rec.detach()),
+            kl=float(kl.detach()),
+            token_accuracy=correct / max(total, 1),
+        )

@@ -1,0 +1,286 @@
+"""Training loop: resumable exactly, at any step, any number of times.
+
+A run directory holds ``config.json`` (the resolved config), ``checkpoint.pt`` (model,
+optimizer, schedule, step, RNG state, training seconds) and ``metrics.csv`` (one row
+every ``log_every`` steps). Everything random in a step is drawn from a generator seeded
+by ``(seed, step)`` and the batch order from ``(seed, epoch)``, so the data position and
+the augmentations of step k are functions of k alone: a run killed after its last
+checkpoint and resumed ends bit-for-bit where an uninterrupted run would (on the same
+machine and thread count; ``tests/genome/test_train.py`` checks it).
+
+Schedule: linear warm-up over ``warmup_frac`` of the steps, then cosine to zero at the
+last step. AdamW, gradient clipping at ``grad_clip``; bf16 autocast when configured.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from backend.genome._batch import collate
+from backend.genome._checkpoint import CHECKPOINT_FORMAT, read, save_atomic
+from backend.genome._config import GenomeConfig
+from backend.genome._data import DesignSet, load_split
+from backend.genome._net import GenomeNet
+from backend.genome._tokens import MAX_LEN, designs_to_tokens
+
+METRIC_FIELDS = (
+    "step",
+    "epoch",
+    "lr",
+    "loss",
+    "contrastive",
+    "reconstruction",
+    "kl",
+    "token_accuracy",
+    "grad_norm",
+    "samples_per_s",
+    "train_seconds",
+)
+
+
+def lr_factor(step: int, total: int, warmup_frac: float) -> float:
+    """Multiplier of the peak learning rate at ``step`` (0-based) of ``total``.
+
+    Linear from 1/w at step 0 to 1 at step w - 1 (w = warm-up steps), then a cosine from
+    1 down to exactly 0 at ``step = total``.
+    """
+    w = max(1, round(warmup_frac * total))
+    if step < w:
+        return (step + 1) / w
+    span = max(1, total - w)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - w) / span)))
+
+
+def token_array(ds: DesignSet, cache: Path | None = None) -> np.ndarray:
+    """(N, MAX_LEN) uint8 token sequences of a set, cached in ``cache`` (.npy) if given."""
+    if cache is not None and cache.is_file():
+        arr = np.load(cache)
+        if arr.shape == (len(ds), MAX_LEN):
+            return arr
+    arr = np.concatenate(
+        [
+            designs_to_tokens([ds.design(i) for i in range(s, min(s + 2000, len(ds)))])
+            for s in range(0, len(ds), 2000)
+        ]
+    ).astype(np.uint8)
+    if cache is not None:
+        tmp = cache.with_name(cache.name + ".tmp.npy")
+        np.save(tmp, arr)
+        tmp.replace(cache)
+    return arr
+
+
+@dataclass
+class TrainResult:
+    """How a call to :func:`train` ended."""
+
+    step: int
+    """Steps done in all (this and earlier sessions)."""
+    finished: bool
+    """True when the schedule has reached its last step."""
+    train_seconds: float
+    """Wall time spent in training steps, all sessions."""
+    out_dir: Path
+
+
+class _Stop:
+    """Turns SIGTERM into a clean stop at the next step boundary (then a checkpoint)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old = None
+
+    def __enter__(self) -> _Stop:
+        try:
+            self._old = signal.signal(signal.SIGTERM, self._handle)
+        except ValueError:  # not the main thread
+            self._old = None
+        return self
+
+    def _handle(self, *_: object) -> None:
+        self.requested = True
+
+    def __exit__(self, *_: object) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+
+
+def train(
+    cfg: GenomeConfig,
+    out_dir: str | Path,
+    *,
+    data_root: str | Path,
+    resume: bool = False,
+    max_steps: int | None = None,
+    progress: bool = True,
+    train_set: DesignSet | None = None,
+) -> TrainResult:
+    """Train ``cfg`` into ``out_dir`` on the ``train`` split under ``data_root``.
+
+    ``resume`` continues from ``out_dir/checkpoint.pt`` with the config saved there
+    (``cfg`` is then ignored); without it, an existing checkpoint raises ``ValueError``.
+    ``max_steps`` stops this call after that many steps (the schedule still targets
+    ``cfg.train.steps``). ``train_set`` overrides the split (tests).
+    """
+    out = Path(out_dir)
+    ck_path, cfg_path, csv_path = out / "checkpoint.pt", out / "config.json", out / "metrics.csv"
+    ck = None
+    if resume:
+        if not ck_path.is_file():
+            raise FileNotFoundError(f"{ck_path}: nothing to resume")
+        ck = read(ck_path)
+        cfg = GenomeConfig.from_dict(ck["config"])
+    elif ck_path.exists():
+        raise ValueError(f"{out} already holds a run; pass resume=True (--resume) to continue it")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path.write_text(cfg.to_json() + "\n")
+    tc = cfg.train
+    torch.set_num_threads(tc.threads)
+
+    ds = train_set if train_set is not None else load_split(data_root, "train", limit=cfg.data.n_train)
+    if ds.resolution != cfg.data.resolution:
+        raise ValueError(f"data is voxelised at {ds.resolution}³ but the config wants {cfg.data.resolution}³")
+    cache = None if train_set is not None else Path(data_root) / f"train_tokens_{len(ds)}.npy"
+    tokens = token_array(ds, cache)
+    per_epoch = len(ds) // tc.batch
+    if per_epoch < 1:
+        raise ValueError(f"{len(ds)} designs are fewer than one batch of {tc.batch}")
+
+    torch.manual_seed(tc.seed)
+    net = GenomeNet(cfg)
+    opt = torch.optim.AdamW(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, tc.steps, tc.warmup_frac))
+    step, train_s, samples = 0, 0.0, 0
+    if ck is not None:
+        net.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["optimizer"])
+        sched.load_state_dict(ck["scheduler"])
+        step, train_s, samples = int(ck["step"]), float(ck["train_seconds"]), int(ck["samples"])
+        torch.set_rng_state(ck["torch_rng"])
+    _truncate_metrics(csv_path, step)
+
+    def save() -> None:
+        save_atomic(
+            {
+                "format": CHECKPOINT_FORMAT,
+                "config": cfg.to_dict(),
+                "model": net.state_dict(),
+                "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(),
+                "step": step,
+                "epoch": step // per_epoch,
+                "position": (step % per_epoch) * tc.batch,
+                "torch_rng": torch.get_rng_state(),
+                "train_seconds": train_s,
+                "samples": samples,
+            },
+            ck_path,
+        )
+
+    end = tc.steps if max_steps is None else min(tc.steps, step + max_steps)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=tc.steps, initial=step, desc="train", unit="step", dynamic_ncols=True)
+    new_file = not csv_path.exists()
+    last_ck = time.monotonic()
+    window_t, window_n = 0.0, 0
+    net.train()
+    with csv_path.open("a", newline="") as fh, _Stop() as stop:
+        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS)
+        if new_file:
+            writer.writeheader()
+        try:
+            while step < end and not stop.requested:
+                epoch, pos = divmod(step, per_epoch)
+                perm = np.random.default_rng([tc.seed, epoch]).permutation(len(ds))
+                idx = perm[pos * tc.batch : (pos + 1) * tc.batch]
+                gen = torch.Generator().manual_seed(tc.seed * 1_000_003 + step)
+                t0 = time.perf_counter()
+                batch = collate(ds, idx, tokens)
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=tc.precision == "bf16"):
+                    parts = net.loss(batch, gen)
+                opt.zero_grad(set_to_none=True)
+                parts.total.backward()
+                gnorm = float(torch.nn.utils.clip_grad_norm_(net.parameters(), tc.grad_clip))
+                opt.step()
+                sched.step()
+                dt = time.perf_counter() - t0
+                step += 1
+                train_s += dt
+                samples += len(idx)
+                window_t += dt
+                window_n += len(idx)
+                if step % tc.log_every == 0 or step == end:
+                    writer.writerow(
+                        {
+                            "step": step,
+                            "epoch": round(step / per_epoch, 4),
+                            "lr": opt.param_groups[0]["lr"],
+                            "loss": round(float(parts.total), 5),
+                            "contrastive": round(parts.contrastive, 5),
+                            "reconstruction": round(parts.reconstruction, 5),
+                            "kl": round(parts.kl, 5),
+                            "token_accuracy": round(parts.token_accuracy, 5),
+                            "grad_norm": round(gnorm, 4),
+                            "samples_per_s": round(window_n / max(window_t, 1e-9), 2),
+                            "train_seconds": round(train_s, 1),
+                        }
+                    )
+                    fh.flush()
+                    window_t, window_n = 0.0, 0
+                if bar:
+                    bar.update(1)
+                    bar.set_postfix(loss=f"{float(parts.total):.3f}", acc=f"{parts.token_accuracy:.3f}")
+                if time.monotonic() - last_ck > tc.checkpoint_every_s:
+                    save()
+                    last_ck = time.monotonic()
+        finally:
+            save()
+            if bar:
+                bar.close()
+    return TrainResult(step=step, finished=step >= tc.steps, train_seconds=train_s, out_dir=out)
+
+
+def _truncate_metrics(path: Path, step: int) -> None:
+    """Drop metric rows after ``step`` (logged after the checkpoint a resume starts from)."""
+    if not path.is_file():
+        return
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    kept = [r for r in rows if int(r["step"]) <= step]
+    if len(kept) == len(rows):
+        return
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS)
+        w.writeheader()
+        w.writerows(kept)
+
+
+def read_metrics(path: str | Path) -> list[dict[str, float]]:
+    """Rows of a ``metrics.csv`` as floats."""
+    with Path(path).open(newline="") as fh:
+        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def run_summary(out_dir: str | Path) -> dict:
+    """Step, training seconds, samples and mean samples/s of a run directory."""
+    ck = read(Path(out_dir) / "checkpoint.pt")
+    s = float(ck["train_seconds"])
+    return {
+        "step": int(ck["step"]),
+        "train_seconds": s,
+        "samples": int(ck["samples"]),
+        "samples_per_s": int(ck["samples"]) / s if s else 0.0,
+        "config": json.loads(json.dumps(ck["config"])),
+    }
