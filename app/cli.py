@@ -15,6 +15,7 @@ from app._errors import EXIT_USAGE, CliError
 
 COMMAND_MODULES = (
     "app.commands.design",
+    "app.commands.kit",
     "app.commands.studio",
 )
 """Modules that each define ``register(subparsers)``; their order is the help order."""

@@ -1,0 +1,223 @@
+"""Joint limits by sweep: rotate the child about its hinge, removing what collides.
+
+For one joint (parent P, child C, hinge through ``joint_m`` along ``axis``), the child is
+turned in steps of ``step_rad`` alternately in the + and − directions from the rest pose
+(the design's pose, angle 0). At angle θ a child point x sits at
+``joint + R(axis, θ)(x − joint)``. At every step:
+
+- the child loses the material that would lie in the parent or in the parent-side
+  hardware (the servo body and its frame plate, each grown by the cavity clearance);
+- the parent loses the material that the child or the child-side hardware (the H101
+  hinge frame, grown likewise) would occupy;
+
+as SDF differences with a margin ``clearance + r θ_step / 2`` (``r`` the point's distance
+from the hinge axis): a point that clears the other part by that much at two consecutive
+steps clears it at every angle in between, since it moves at most ``r θ_step / 2`` from
+the nearer step. So within the limits the parts do not intersect at any angle, not only at
+the sampled ones.
+
+A direction stops before the step that would make either part lose more than
+``max_loss`` of its volume (measured from the rest pose, after the hardware clearance at
+rest) or break it into pieces (a second 6-connected piece of at least
+``min_piece_share`` of the largest; smaller crumbs are cleared afterwards). The last
+accepted angles are the joint limits. A direction also stops at ``max_rad``. Only the
+child is turned, not the chain beyond it (its own joints are swept on their own).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from backend.fabrication._hardware import CAVITY_CLEARANCE_M, Box
+from backend.fabrication._mount import JointMount
+from backend.fabrication._solid import PartField
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """How joints are swept."""
+
+    step_rad: float = float(np.deg2rad(5.0))
+    """Angle step."""
+    max_rad: float = float(np.deg2rad(150.0))
+    """Largest angle tried each way (XL330 turns 360°; cables and sense stop earlier)."""
+    max_loss: float = 0.2
+    """Largest share of a part's volume one joint's sweep may remove."""
+    min_piece_share: float = 0.01
+    """A piece at least this share of the largest counts as a split (smaller: a crumb)."""
+    clearance_m: float = CAVITY_CLEARANCE_M
+    """Gap kept between moving and static material on top of the step margin."""
+
+
+@dataclass
+class SweepStep:
+    """One tried angle."""
+
+    angle_rad: float
+    accepted: bool
+    child_loss: float
+    """Share of the child's rest volume gone after this step (if accepted)."""
+    parent_loss: float
+    stop: str = ""
+    """Why a direction stopped here: ``volume``, ``split`` or empty."""
+
+
+@dataclass
+class JointSweep:
+    """The limits of one joint and the steps that found them (for animation)."""
+
+    joint: str
+    lower_rad: float
+    upper_rad: float
+    steps: list[SweepStep] = field(default_factory=list)
+    stop_lower: str = ""
+    """Why the − direction stopped: ``volume``, ``split``, ``max`` (reached ``max_rad``)."""
+    stop_upper: str = ""
+    child_removed_m3: float = 0.0
+    parent_removed_m3: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {
+            "joint": self.joint,
+            "lower_rad": round(self.lower_rad, 6),
+            "upper_rad": round(self.upper_rad, 6),
+            "stop_lower": self.stop_lower,
+            "stop_upper": self.stop_upper,
+            "child_removed_m3": self.child_removed_m3,
+            "parent_removed_m3": self.parent_removed_m3,
+            "steps": [
+                {
+                    "angle_rad": round(s.angle_rad, 6),
+                    "accepted": s.accepted,
+                    "child_loss": round(s.child_loss, 5),
+                    "parent_loss": round(s.parent_loss, 5),
+                    "stop": s.stop,
+                }
+                for s in self.steps
+            ],
+        }
+
+
+def rotation(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle_rad`` about the unit ``axis`` (right-hand rule)."""
+    a = axis / np.linalg.norm(axis)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle_rad) * K + (1.0 - np.cos(angle_rad)) * (K @ K)
+
+
+def _min_sdf(boxes: list[Box], pts: np.ndarray, cutoff_m: float) -> np.ndarray:
+    """Smallest box SDF at ``pts``; exact below ``cutoff_m``, else some value ≥ it (points
+    farther than the box's circumradius plus the cutoff are not evaluated)."""
+    out = np.full(len(pts), np.inf)
+    for b in boxes:
+        near = np.linalg.norm(pts - b.centre_world_m, axis=1) < 0.5 * np.linalg.norm(b.size_m) + cutoff_m
+        if near.any():
+            out[near] = np.minimum(out[near], b.sdf(pts[near]))
+    return out
+
+
+class _Side:
+    """The cells of one part that a sweep may change (inside or within one cell)."""
+
+    def __init__(self, pf: PartField, joint_m: np.ndarray, axis: np.ndarray, reach_m: float | None) -> None:
+        self.pf = pf
+        band = pf.field < pf.pitch_m
+        idx = np.argwhere(band)
+        pts = pf.cell_points(idx)
+        if reach_m is not None:
+            keep = np.linalg.norm(pts - joint_m, axis=1) <= reach_m
+            idx, pts = idx[keep], pts[keep]
+        self.idx = tuple(idx.T)
+        self.pts = pts
+        d = pts - joint_m
+        self.r = np.linalg.norm(d - np.outer(d @ axis, axis), axis=1)
+
+    def values(self) -> np.ndarray:
+        return self.pf.field[self.idx]
+
+    def inside_cells(self) -> int:
+        return int(np.count_nonzero(self.pf.field < 0))
+
+
+def sweep_joint(
+    parent: PartField, child: PartField, mount: JointMount, *, config: SweepConfig | None = None
+) -> JointSweep:
+    """Sweep one joint (fields edited in place); see the module docstring."""
+    cfg = config or SweepConfig()
+    p0, axis = mount.joint_m, mount.axis
+    static = [b.grown(cfg.clearance_m) for b in mount.parent_hardware()]
+    moving = [b.grown(cfg.clearance_m) for b in mount.h101()]
+    cs = _Side(child, p0, axis, None)
+    reach = float(np.max(np.linalg.norm(cs.pts - p0, axis=1))) + 2 * child.pitch_m if len(cs.pts) else 0.0
+    reach = max(
+        reach, max(float(np.max(np.linalg.norm(b.sample_points(0.004) - p0, axis=1))) for b in moving)
+    )
+    ps = _Side(parent, p0, axis, reach)
+    half_step = 0.5 * cfg.step_rad
+    # Removal needs SDF values below the largest margin only.
+    cutoff = cfg.clearance_m + half_step * max(reach, 1e-3) + 1e-3
+
+    def proposal(theta: float, margin_step: float) -> tuple[np.ndarray, np.ndarray]:
+        R = rotation(axis, theta)
+        old_c, old_p = cs.values(), ps.values()
+        new_c, new_p = old_c, old_p
+        if len(cs.pts):
+            y = p0 + (cs.pts - p0) @ R.T
+            s = np.minimum(parent.sample(y), _min_sdf(static, y, cutoff))
+            new_c = np.maximum(old_c, (cfg.clearance_m + cs.r * margin_step - s).astype(np.float32))
+        if len(ps.pts):
+            y = p0 + (ps.pts - p0) @ R
+            m = np.minimum(child.sample(y), _min_sdf(moving, y, cutoff))
+            new_p = np.maximum(old_p, (cfg.clearance_m + ps.r * margin_step - m).astype(np.float32))
+        return new_c, new_p
+
+    def split(pf: PartField) -> bool:
+        sizes = pf.components()
+        return len(sizes) > 1 and sizes[1] >= cfg.min_piece_share * sizes[0]
+
+    # Rest pose: clear the hardware and keep the clearance (no step margin at angle 0).
+    new_c, new_p = proposal(0.0, 0.0)
+    child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
+    v_child0, v_parent0 = cs.inside_cells(), ps.inside_cells()
+    result = JointSweep(joint=mount.name, lower_rad=0.0, upper_rad=0.0)
+    if v_child0 == 0 or v_parent0 == 0:
+        result.stop_lower = result.stop_upper = "volume"
+        return result
+    active = {+1: True, -1: True}
+    limit = {+1: 0.0, -1: 0.0}
+    stop = {+1: "max", -1: "max"}
+    n_steps = int(np.floor(cfg.max_rad / cfg.step_rad + 1e-9))
+    for k in range(1, n_steps + 1):
+        for sign in (+1, -1):
+            if not active[sign]:
+                continue
+            theta = sign * k * cfg.step_rad
+            old_c, old_p = cs.values(), ps.values()
+            new_c, new_p = proposal(theta, half_step)
+            lost_c = int(np.count_nonzero((old_c < 0) & (new_c >= 0)))
+            lost_p = int(np.count_nonzero((old_p < 0) & (new_p >= 0)))
+            vc, vp = cs.inside_cells() - lost_c, ps.inside_cells() - lost_p
+            loss_c, loss_p = 1.0 - vc / v_child0, 1.0 - vp / v_parent0
+            reason = ""
+            if max(loss_c, loss_p) > cfg.max_loss:
+                reason = "volume"
+            else:
+                child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
+                if (lost_c and split(child)) or (lost_p and split(parent)):
+                    child.field[cs.idx], parent.field[ps.idx] = old_c, old_p
+                    reason = "split"
+            accepted = not reason
+            result.steps.append(SweepStep(theta, accepted, loss_c, loss_p, reason))
+            if accepted:
+                limit[sign] = theta
+            else:
+                active[sign], stop[sign] = False, reason
+        if not any(active.values()):
+            break
+    result.lower_rad, result.upper_rad = limit[-1], limit[+1]
+    result.stop_lower, result.stop_upper = stop[-1], stop[+1]
+    result.child_removed_m3 = (v_child0 - cs.inside_cells()) * child.cell_volume_m3
+    result.parent_removed_m3 = (v_parent0 - ps.inside_cells()) * parent.cell_volume_m3
+    return result
