@@ -15,6 +15,7 @@ from app._errors import EXIT_USAGE, CliError
 
 COMMAND_MODULES = (
     "app.commands.design",
+    "app.commands.genome",
     "app.commands.kit",
     "app.commands.studio",
 )

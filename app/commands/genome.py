@@ -1,0 +1,244 @@
+"""``morpho genome``: build data, train, encode, decode and evaluate the latent genome."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from app._errors import CliError
+from app._io import load_design, write_json
+
+DEFAULT_DATA = Path("data")
+"""Datasets live in ``data/genome-r{resolution}`` unless ``--data`` says otherwise."""
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    return v
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    g = sub.add_parser("genome", help="the latent genome: data, train, encode, decode, eval")
+    gs = g.add_subparsers(dest="genome_command", required=True, parser_class=type(g))
+
+    d = gs.add_parser("data", help="build (or finish building) a cached dataset of designs")
+    d.add_argument("--profile", default="cpu", help="config profile whose data settings to use")
+    d.add_argument("--out", type=Path, default=None, help="dataset directory (default data/genome-rR)")
+    d.add_argument(
+        "--n-train", type=_positive, default=None, help="training designs (default: the profile's)"
+    )
+    d.add_argument("--workers", type=_positive, default=None, help="processes (default: the profile's)")
+    d.set_defaults(func=_data)
+
+    t = gs.add_parser("train", help="train a genome model (resumable)")
+    t.add_argument("--profile", default="cpu", help="paper | cpu | tiny (default cpu)")
+    t.add_argument("--ablation", default="ours", help="ours | no_sphere | no_contrastive | vae")
+    t.add_argument("--out", type=Path, required=True, help="run directory")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--data", type=Path, default=None, help="dataset directory (built if missing)")
+    t.add_argument("--n-train", type=_positive, default=None, help="training designs")
+    t.add_argument("--steps", type=_positive, default=None, help="optimizer steps of the schedule")
+    t.add_argument("--batch", type=_positive, default=None, help="designs per step")
+    t.add_argument("--precision", choices=("fp32", "bf16"), default=None)
+    t.add_argument("--max-steps", type=_positive, default=None, help="stop this session after N steps")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=_train)
+
+    e = gs.add_parser("encode", help="print a design's genome (32 numbers, JSON)")
+    e.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
+    e.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
+    e.add_argument("--checkpoint", type=Path, default=None, help="model file or run directory")
+    e.set_defaults(func=_encode)
+
+    c = gs.add_parser("decode", help="decode a genome into a design")
+    src = c.add_mutually_exclusive_group(required=True)
+    src.add_argument("--z", default=None, help="genome as a JSON list of 32 numbers (or a .json file)")
+    src.add_argument("--seed", type=int, default=None, help="decode a uniformly random genome")
+    c.add_argument("--checkpoint", type=Path, default=None, help="model file or run directory")
+    c.add_argument("--out", type=Path, default=None, help="write the design JSON here")
+    c.add_argument("--no-geometric-masking", action="store_true", help="grammar masking only")
+    c.add_argument("--sample", action="store_true", help="sample tokens instead of greedy decoding")
+    c.set_defaults(func=_decode)
+
+    v = gs.add_parser("eval", help="the paper's evaluation protocol (Appx. D)")
+    v.add_argument("--checkpoint", type=Path, default=None, help="model file or run directory")
+    v.add_argument("--data", type=Path, default=None, help="dataset directory (default data/genome-rR)")
+    v.add_argument("--n-test", type=_positive, default=2000, help="test designs (default 2000)")
+    v.add_argument("--n-edit", type=_positive, default=None, help="designs for edit rho (default n-test)")
+    v.add_argument("--n-topology", type=_positive, default=None, help="topology-set designs (default all)")
+    v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
+    v.set_defaults(func=_eval)
+
+
+def _config(profile: str, ablation: str = "ours"):
+    from backend.genome import get_config
+
+    try:
+        return get_config(profile, ablation=ablation)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _data_dir(arg: Path | None, resolution: int) -> Path:
+    return arg if arg is not None else DEFAULT_DATA / f"genome-r{resolution}"
+
+
+def _build(cfg, root: Path, n_train: int, workers: int | None = None) -> None:
+    from backend.genome import build_dataset
+
+    try:
+        build_dataset(
+            root,
+            n_train=n_train,
+            resolution=cfg.data.resolution,
+            oversample=cfg.data.oversample,
+            shard_size=cfg.data.shard_size,
+            seed=cfg.data.seed,
+            workers=workers or cfg.data.workers,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _data(args: argparse.Namespace) -> int:
+    cfg = _config(args.profile)
+    root = _data_dir(args.out, cfg.data.resolution)
+    _build(cfg, root, args.n_train or cfg.data.n_train, args.workers)
+    print(f"dataset ready in {root}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from backend.genome import GenomeConfig, train
+
+    out: Path = args.out
+    if args.resume:
+        ck = out / "checkpoint.pt"
+        if not ck.is_file():
+            raise CliError(f"{ck}: nothing to resume (start without --resume)")
+        cfg = GenomeConfig.from_dict(json.loads((out / "config.json").read_text()))
+    else:
+        if (out / "checkpoint.pt").exists():
+            raise CliError(f"{out} already holds a run; add --resume to continue it")
+        cfg = _config(args.profile, args.ablation)
+        changes = {
+            k: v
+            for k, v in (("steps", args.steps), ("batch", args.batch), ("precision", args.precision))
+            if v
+        }
+        if changes:
+            cfg = cfg.replace(train=changes)
+        if args.n_train:
+            cfg = cfg.replace(data={"n_train": args.n_train})
+    root = _data_dir(args.data, cfg.data.resolution)
+    (out).mkdir(parents=True, exist_ok=True)
+    (out / "data.txt").write_text(str(root.resolve()) + "\n")
+    _build(cfg, root, cfg.data.n_train)
+    try:
+        res = train(
+            cfg,
+            out,
+            data_root=root,
+            resume=args.resume,
+            max_steps=args.max_steps,
+            progress=not args.no_progress,
+        )
+    except (ValueError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    state = "finished" if res.finished else "stopped (resume with --resume)"
+    print(
+        f"{state} at step {res.step}/{cfg.train.steps}, "
+        f"{res.train_seconds / 60:.1f} min of training, run in {out}"
+    )
+    return 0
+
+
+def _model(path: Path | None):
+    from backend.genome import GenomeModel
+
+    try:
+        return GenomeModel.load(path)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CliError(str(exc)) from None
+
+
+def _encode(args: argparse.Namespace) -> int:
+    design = load_design(args.design, args.index)
+    model = _model(args.checkpoint)
+    z = model.encode([design])[0]
+    print(json.dumps([round(float(x), 7) for x in z]))
+    return 0
+
+
+def _parse_z(text: str, dim: int) -> np.ndarray:
+    from backend.genome import check_genomes
+
+    raw = text
+    p = Path(text)
+    if text.strip().endswith(".json") and p.is_file():
+        raw = p.read_text()
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise CliError(f"--z: not valid JSON ({exc.msg} at character {exc.pos})") from None
+    if not isinstance(value, list) or not all(
+        isinstance(x, int | float) and not isinstance(x, bool) for x in value
+    ):
+        raise CliError(f"--z: expected a JSON list of {dim} numbers")
+    try:
+        return check_genomes(np.asarray(value, dtype=np.float64), dim=dim, name="--z")[0]
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _decode(args: argparse.Namespace) -> int:
+    from backend.genome import random_genome
+
+    model = _model(args.checkpoint)
+    if args.z is not None:
+        z = _parse_z(args.z, model.latent_dim)
+    else:
+        z = random_genome(np.random.default_rng(args.seed))
+    design = model.decode(
+        z[None], geometric_masking=not args.no_geometric_masking, greedy=not args.sample, seed=args.seed
+    )[0]
+    if args.out is not None:
+        write_json(args.out, design.to_dict())
+        print(f"wrote {args.out} (topology {list(design.topology)}, {design.n_joints} joints)")
+    else:
+        sys.stdout.write(design.to_json(indent=2) + "\n")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from backend.genome._eval import METRIC_KEYS, evaluate, format_table
+
+    model = _model(args.checkpoint)
+    root = _data_dir(args.data, model.config.data.resolution)
+    try:
+        res = evaluate(
+            model,
+            data_root=root,
+            n_test=args.n_test,
+            n_edit=args.n_edit,
+            n_topology=args.n_topology,
+            log=lambda m: print(m, file=sys.stderr),
+        )
+    except (ValueError, FileNotFoundError) as exc:
+        raise CliError(str(exc)) from None
+    metrics = {k: res["metrics"][k] for k in METRIC_KEYS}
+    if args.json is not None:
+        write_json(args.json, metrics)
+        write_json(args.json.with_name(args.json.stem + ".details.json"), res["details"])
+    print(format_table(metrics, res["details"]))
+    print(json.dumps(metrics))
+    return 0

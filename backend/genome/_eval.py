@@ -1,0 +1,254 @@
+"""The paper's evaluation of a latent genome (Appx. D, Table "Ablation of the latent genome").
+
+On the held-out test set (``n_test`` designs, default 2,000):
+
+- ``appendage_accuracy`` / ``joint_accuracy``: share of designs decoded (greedy, grammar
+  masking only) from their own genome with the original's number of appendages / joints;
+- ``validity``: share of those decoded designs that are geometrically valid (compiled at
+  128³: nothing outside the grid, no two appendages overlapping);
+- ``validity_geometric_masking``: the same with geometric masking on while decoding;
+- ``recall_at_1``: share of augmented copies (the training augmentations without segment
+  removal) whose nearest genome among the encoded originals is their own original;
+- ``edit_rho``: for each design, up to four distal segments are removed one at a time
+  (each time the terminal segment of a random appendage that has ≥ 2); the Spearman
+  correlation between the number removed (1..k, k ≥ 2) and the genetic distance from the
+  original, averaged over designs (its standard deviation is reported beside it).
+
+On the topology set (4,500 designs: 17 topologies, 900 per appendage count):
+
+- ``topology_10nn_accuracy``: share of designs whose topology equals the most common
+  topology among the *decoded* designs of their 10 nearest genomes (self excluded);
+- ``length_10nn_r`` / ``volume_10nn_r``: Pearson r between each design's total appendage
+  length / body volume and the mean of its 10 nearest genomes' true values.
+
+Distances are Euclidean in genome space (on the sphere, a monotone function of the
+cosine similarity).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from backend.compiler import compile_design
+from backend.design import Design
+from backend.genome._data import load_split
+from backend.genome._model import GenomeModel
+from backend.genome._tokens import tokens_to_design
+
+METRIC_KEYS = (
+    "appendage_accuracy",
+    "joint_accuracy",
+    "validity",
+    "validity_geometric_masking",
+    "recall_at_1",
+    "edit_rho",
+    "topology_10nn_accuracy",
+    "length_10nn_r",
+    "volume_10nn_r",
+)
+"""The keys of ``morpho genome eval --json``, in the paper's column order."""
+
+PAPER_ROWS = {
+    "Ours (2M)": (1.00, 0.96, 0.82, None, 1.00, 0.97, 0.92, 0.97, 0.91),
+    "Ours (200k)": (1.00, 0.84, 0.65, None, 1.00, 0.99, 0.76, 0.96, 0.90),
+}
+"""The paper's rows in :data:`METRIC_KEYS` order (it has no geometric-masking column)."""
+
+
+def pairwise_sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, D), (M, D) → (N, M) squared Euclidean distances."""
+    a = a.astype(np.float64)
+    b = b.astype(np.float64)
+    d = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2 * a @ b.T
+    return np.maximum(d, 0.0)
+
+
+def recall_at_1(originals: np.ndarray, copies: np.ndarray) -> float:
+    """Share of ``copies[i]`` whose nearest row of ``originals`` is row i."""
+    return float(np.mean(pairwise_sq_dist(copies, originals).argmin(1) == np.arange(len(copies))))
+
+
+def knn(z: np.ndarray, k: int) -> np.ndarray:
+    """(N, k) indices of each row's k nearest other rows (nearest first)."""
+    if len(z) <= k:
+        raise ValueError(f"{len(z)} genomes are too few for {k} neighbours")
+    d = pairwise_sq_dist(z, z)
+    np.fill_diagonal(d, np.inf)
+    idx = np.argpartition(d, k, axis=1)[:, :k]
+    order = np.take_along_axis(d, idx, 1).argsort(1)
+    return np.take_along_axis(idx, order, 1)
+
+
+def topology_knn_accuracy(neighbours: np.ndarray, true: list, decoded: list) -> float:
+    """Share of i with ``true[i]`` == the most common of ``decoded[j]`` over its neighbours j
+    (ties: the topology met first among the nearest)."""
+    hits = [
+        Counter(decoded[j] for j in row).most_common(1)[0][0] == true[i] for i, row in enumerate(neighbours)
+    ]
+    return float(np.mean(hits))
+
+
+def knn_pearson(neighbours: np.ndarray, values: np.ndarray) -> float:
+    """Pearson r between ``values`` and the mean of each row's neighbours' values."""
+    est = values[neighbours].mean(1)
+    return float(stats.pearsonr(values, est).statistic)
+
+
+def remove_distal(design: Design, n: int, rng: np.random.Generator) -> list[Design]:
+    """Copies with 1, 2, … up to ``n`` distal segments removed, one more each time (each
+    removal takes the terminal segment of a random appendage that still has ≥ 2)."""
+    chains = [list(c) for c in design.appendages]
+    out = []
+    for _ in range(n):
+        can = [a for a, c in enumerate(chains) if len(c) >= 2]
+        if not can:
+            break
+        chains[int(rng.choice(can))].pop()
+        out.append(dataclasses.replace(design, appendages=tuple(tuple(c) for c in chains)))
+    return out
+
+
+def edit_rho(base: np.ndarray, edited: list[np.ndarray]) -> np.ndarray:
+    """Per design: Spearman ρ of (1..k) vs distance of ``edited[i]`` (k, D) from ``base[i]``;
+    designs with fewer than two edits or constant distances are NaN."""
+    out = np.full(len(base), np.nan)
+    for i, e in enumerate(edited):
+        if len(e) < 2:
+            continue
+        dist = np.linalg.norm(e - base[i], axis=1)
+        if np.ptp(dist) == 0:
+            continue
+        out[i] = stats.spearmanr(np.arange(1, len(e) + 1), dist).statistic
+    return out
+
+
+def _geometric_valid(designs: list[Design]) -> np.ndarray:
+    return np.array([compile_design(d, resolution=128).geometric_valid for d in designs])
+
+
+def evaluate(
+    model: GenomeModel,
+    *,
+    data_root: str | Path,
+    n_test: int = 2000,
+    n_edit: int | None = None,
+    n_topology: int | None = None,
+    seed: int = 0,
+    log=None,
+) -> dict:
+    """All metrics of the module docstring: ``{"metrics": {key: value}, "details": {...}}``.
+
+    ``n_edit`` (default ``n_test``) and ``n_topology`` (default: the whole topology set,
+    taken evenly over its shards) reduce the work when time is short; they are reported.
+    """
+    say = log or (lambda msg: None)
+    t_start = time.perf_counter()
+    test = load_split(data_root, "test", limit=n_test)
+    if len(test) < n_test:
+        raise ValueError(f"the test set holds {len(test)} designs, fewer than --n-test {n_test}")
+    designs = test.designs()
+    timings = {}
+
+    t = time.perf_counter()
+    z = model.encode_set(test)
+    timings["encode_s"] = time.perf_counter() - t
+    say(f"encoded {len(z)} test designs")
+
+    t = time.perf_counter()
+    dec = [tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=False)]
+    timings["decode_s"] = time.perf_counter() - t
+    app_acc = float(np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)]))
+    joint_acc = float(np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)]))
+    topo_acc = float(np.mean([a.topology == b.topology for a, b in zip(designs, dec, strict=True)]))
+    valid = float(np.mean(_geometric_valid(dec)))
+    say(f"reconstruction: appendages {app_acc:.3f}, joints {joint_acc:.3f}, validity {valid:.3f}")
+
+    t = time.perf_counter()
+    dec_geo = [tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=True)]
+    timings["decode_geometric_s"] = time.perf_counter() - t
+    valid_geo = float(np.mean(_geometric_valid(dec_geo)))
+    say(f"validity with geometric masking {valid_geo:.3f}")
+
+    z_aug = model.encode_set(test, augment_seed=seed + 1)
+    r1 = recall_at_1(z, z_aug)
+    say(f"recall@1 {r1:.3f}")
+
+    t = time.perf_counter()
+    n_edit = len(test) if n_edit is None else min(n_edit, len(test))
+    rng = np.random.default_rng([seed, 7])
+    edits = [remove_distal(designs[i], 4, rng) for i in range(n_edit)]
+    flat = [e for es in edits for e in es]
+    z_flat = model.encode(flat) if flat else np.zeros((0, z.shape[1]), np.float32)
+    splits = np.cumsum([len(es) for es in edits])[:-1]
+    rhos = edit_rho(z[:n_edit], np.split(z_flat, splits))
+    timings["edit_s"] = time.perf_counter() - t
+    rho_ok = rhos[np.isfinite(rhos)]
+    say(f"edit rho {rho_ok.mean():.3f} ± {rho_ok.std():.3f} over {len(rho_ok)} designs")
+
+    t = time.perf_counter()
+    topo = load_split(data_root, "topology")
+    if n_topology is not None and n_topology < len(topo):
+        take = np.linspace(0, len(topo) - 1, n_topology).round().astype(np.int64)
+        topo = topo.subset(take)
+    zt = model.encode_set(topo)
+    topo_designs = topo.designs()
+    dec_t = [tokens_to_design(s).topology for s in model.decode_tokens(zt, geometric_masking=False)]
+    nn10 = knn(zt, 10)
+    topo_nn = topology_knn_accuracy(nn10, [d.topology for d in topo_designs], dec_t)
+    length_r = knn_pearson(nn10, topo.length_m)
+    volume_r = knn_pearson(nn10, topo.volume_m3)
+    timings["topology_s"] = time.perf_counter() - t
+    say(f"10-NN: topology {topo_nn:.3f}, length r {length_r:.3f}, volume r {volume_r:.3f}")
+
+    metrics = {
+        "appendage_accuracy": app_acc,
+        "joint_accuracy": joint_acc,
+        "validity": valid,
+        "validity_geometric_masking": valid_geo,
+        "recall_at_1": r1,
+        "edit_rho": float(rho_ok.mean()),
+        "topology_10nn_accuracy": topo_nn,
+        "length_10nn_r": length_r,
+        "volume_10nn_r": volume_r,
+    }
+    timings["total_s"] = time.perf_counter() - t_start
+    details = {
+        "edit_rho_std": float(rho_ok.std()),
+        "edit_rho_designs": int(len(rho_ok)),
+        "topology_accuracy_reconstruction": topo_acc,
+        "n_test": len(test),
+        "n_edit": n_edit,
+        "n_topology": len(topo),
+        "timings_s": timings,
+        "model": model.source,
+    }
+    return {"metrics": metrics, "details": details}
+
+
+def format_table(metrics: dict, details: dict | None = None) -> str:
+    """Markdown table: this model beside the paper's rows."""
+    head = [
+        "App. acc.",
+        "Joint acc.",
+        "Valid",
+        "Valid (geom. mask)",
+        "Recall@1",
+        "Edit ρ",
+        "Topo 10-NN",
+        "Length r",
+        "Volume r",
+    ]
+    lines = ["| Model | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
+    for name, row in PAPER_ROWS.items():
+        lines.append(f"| {name} | " + " | ".join("–" if v is None else f"{v:.2f}" for v in row) + " |")
+    cells = [f"{metrics[k]:.2f}" for k in METRIC_KEYS]
+    if details and "edit_rho_std" in details:
+        cells[5] = f"{metrics['edit_rho']:.2f} ± {details['edit_rho_std']:.2f}"
+    lines.append("| this model | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
