@@ -6,6 +6,7 @@ from backend.api._messages import LATENT_DIM as LATENT_DIM
 from backend.api._messages import MAX_REQUEST_BYTES as MAX_REQUEST_BYTES
 from backend.api._messages import check_genome as check_genome
 from backend.api._service import DesignService as DesignService
+from backend.api._service import DesignView as DesignView
 from backend.api._service import FabricationUnavailableError as FabricationUnavailableError
 from backend.api._service import GenomeModelLike as GenomeModelLike
 from backend.api._service import GenomeUnavailableError as GenomeUnavailableError

@@ -1,5 +1,9 @@
-"""The studio's small gallery: valid sampled designs of every appendage count, shipped as
+"""The studio's small gallery: sampled designs of every appendage count, shipped as
 ``gallery.json`` beside this module, so that a newcomer has bodies to start from.
+
+For each appendage count ``n`` there are two: ``a{n}-0`` is buildable (the fabrication
+stage accepts it, so its kit downloads), ``a{n}-1`` is valid with more joints (at least
+``2n``; the fit check rejects most of those, which is itself worth seeing).
 
 With a genome model loaded, each entry's genome is the model's encoding of the design
 (what the studio slerps from); without one, the designs themselves are still shown.
@@ -22,8 +26,6 @@ GALLERY_PATH = Path(__file__).with_name("gallery.json")
 """The shipped gallery file (a JSON list of ``{"id", "design"}``)."""
 GALLERY_SEED = 2026
 """Seed of the sampler that made the shipped gallery."""
-PER_COUNT = 2
-"""Designs per appendage count (1-5)."""
 MAX_GALLERY_JOINTS = 14
 """Joint cap for gallery bodies (the paper's built robots had 9-15 joints)."""
 
@@ -35,17 +37,33 @@ class GalleryItem:
     design: Design
 
 
-def make_gallery(*, seed: int = GALLERY_SEED, per_count: int = PER_COUNT) -> list[GalleryItem]:
-    """``per_count`` fully valid designs (128³ compile) of each appendage count 1-5."""
+def buildable(design: Design) -> bool:
+    """Valid at 128³ and accepted by the fabrication stage (its fit check, then the kit)."""
+    from backend.fabrication import build_kit, plan_mounts
+
+    if not compile_design(design, resolution=128).valid:
+        return False
+    if any(m.reasons for m in plan_mounts(compile_design(design, resolution=64))):
+        return False
+    return not build_kit(design).rejected
+
+
+def make_gallery(*, seed: int = GALLERY_SEED) -> list[GalleryItem]:
+    """Per appendage count 1-5: a buildable design (:func:`buildable`), then a valid one
+    with at least two joints per appendage (both with at most 14 joints)."""
     rng = np.random.default_rng(seed)
     out = []
     for n in range(1, 6):
-        k = 0
-        while k < per_count:
+        while True:
             d = sample_design(rng, n_appendages=n)
-            if d.n_joints <= MAX_GALLERY_JOINTS and compile_design(d, resolution=128).valid:
-                out.append(GalleryItem(id=f"a{n}-{k}", design=d))
-                k += 1
+            if d.n_joints <= MAX_GALLERY_JOINTS and buildable(d):
+                out.append(GalleryItem(id=f"a{n}-0", design=d))
+                break
+        while True:
+            d = sample_design(rng, n_appendages=n)
+            if 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS and compile_design(d, resolution=128).valid:
+                out.append(GalleryItem(id=f"a{n}-1", design=d))
+                break
     return out
 
 
@@ -58,6 +76,7 @@ def load_gallery() -> tuple[GalleryItem, ...]:
 
 if __name__ == "__main__":
     items = make_gallery()
+    print("\n".join(f"{g.id}: topology {g.design.topology}" for g in items))  # noqa: T201
     GALLERY_PATH.write_text(
         json.dumps([{"id": g.id, "design": g.design.to_dict()} for g in items], indent=1) + "\n"
     )

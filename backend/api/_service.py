@@ -9,6 +9,7 @@ cost nothing. Two requests for the same unfinished result wait for one computati
 from __future__ import annotations
 
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from concurrent.futures import Future
@@ -19,7 +20,7 @@ import numpy as np
 
 from backend.api._gallery import GalleryItem, load_gallery
 from backend.api._messages import LATENT_DIM, check_genome
-from backend.compiler import CompiledDesign, compile_design, part_mesh
+from backend.compiler import CompiledDesign, KinematicGraph, compile_design, part_mesh
 from backend.design import Design
 
 K = TypeVar("K", bound=Hashable)
@@ -125,10 +126,36 @@ class ServiceConfig:
     view_pitch_m: float = 0.006
     """Lattice pitch of the display meshes, metres (coarser than the 4 mm CLI meshes:
     half the triangles and time, still smooth at studio zoom; see ``docs/studio.md``)."""
-    cache_size: int = 256
-    """Designs (and genomes) whose compile, meshes and decode are kept in memory."""
+    cache_size: int = 320
+    """Designs whose view (report, graph, meshes: about 1 MB each) and genomes whose
+    decode are kept: a whole slerp track of 101 steps, and then some."""
+    compile_cache_size: int = 8
+    """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
     kit_cache_size: int = 8
     """Kits kept in memory (each holds its meshes and zip bytes)."""
+    prefetch_batch: int = 4
+    """Genomes decoded per batch by the background prefetcher (small, so an interactive
+    decode waits for at most one batch)."""
+    torch_threads: int = 1
+    """torch intra-op threads for decoding. One is much faster than two for batch-1
+    decoding on a 2-core machine that also compiles, meshes and serves (measured,
+    ``docs/studio.md``)."""
+
+
+@dataclass(frozen=True)
+class DesignView:
+    """What the studio shows of a design: the report, the graph and the display meshes."""
+
+    design: Design
+    report: dict[str, Any]
+    """:meth:`CompiledDesign.report` at :attr:`ServiceConfig.resolution`."""
+    graph: KinematicGraph
+    parts: tuple[ViewPart, ...]
+    """Display meshes, root first."""
+
+    @property
+    def valid(self) -> bool:
+        return bool(self.report["valid"])
 
 
 @dataclass(frozen=True)
@@ -167,17 +194,23 @@ class DesignService:
         self.genome_detail = genome_detail
         self.build_kit_fn = build_kit
         self.fabrication_detail = fabrication_detail
-        self._compiled: _LRU[Design, CompiledDesign] = _LRU(self.config.cache_size)
-        self._views: _LRU[Design, tuple[ViewPart, ...]] = _LRU(self.config.cache_size)
+        self._compiled: _LRU[Design, CompiledDesign] = _LRU(self.config.compile_cache_size)
+        self._views: _LRU[Design, DesignView] = _LRU(self.config.cache_size)
         self._decoded: _LRU[tuple[bytes, bool], Design] = _LRU(self.config.cache_size)
         self._encoded: _LRU[Design, np.ndarray] = _LRU(self.config.cache_size)
         self._kits: _LRU[Design, Any] = _LRU(self.config.kit_cache_size)
         self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
+        self._prefetch = _Prefetcher(self)
 
     @classmethod
     def default(cls, *, model_path: str | None = None, config: ServiceConfig | None = None) -> DesignService:
         """The service as ``morpho studio`` runs it: shipped genome model and kit builder."""
+        config = config or ServiceConfig()
         genome, gdetail = load_genome_model(model_path)
+        if genome is not None:
+            import torch
+
+            torch.set_num_threads(config.torch_threads)
         kit, kdetail = load_build_kit()
         return cls(config, genome=genome, genome_detail=gdetail, build_kit=kit, fabrication_detail=kdetail)
 
@@ -188,13 +221,22 @@ class DesignService:
             design, lambda: compile_design(design, resolution=self.config.resolution)
         )
 
+    def view(self, design: Design) -> DesignView:
+        """Report, graph and display meshes of ``design`` (memoised)."""
+        return self._views.get_or_make(design, lambda: self._make_view(design))
+
     def view_parts(self, design: Design) -> tuple[ViewPart, ...]:
         """Display meshes of every part with volume, root first (memoised)."""
-        return self._views.get_or_make(design, lambda: self._mesh(design))
+        return self.view(design).parts
 
-    def _mesh(self, design: Design) -> tuple[ViewPart, ...]:
+    def cached_view(self, design: Design) -> DesignView | None:
+        """The view of ``design`` if it was made already (never computes)."""
+        return self._views.peek(design)
+
+    def _make_view(self, design: Design) -> DesignView:
+        cd = self.compile(design)
         out = []
-        for p in self.compile(design).parts:
+        for p in cd.parts:
             m = part_mesh(p, pitch_m=self.config.view_pitch_m)
             if len(m.faces):
                 out.append(
@@ -207,7 +249,7 @@ class DesignService:
                         faces=np.asarray(m.faces, dtype=np.uint32),
                     )
                 )
-        return tuple(out)
+        return DesignView(design=design, report=cd.report(), graph=cd.graph, parts=tuple(out))
 
     # ----- genomes -------------------------------------------------------------------------
     def _require_genome(self) -> GenomeModelLike:
@@ -221,10 +263,41 @@ class DesignService:
         model = self._require_genome()
 
         def make() -> Design:
-            with self._model_lock:
-                return model.decode(z[None], geometric_masking=geometric_masking, greedy=True)[0]
+            self._prefetch.yield_to_interactive.set()
+            try:
+                with self._model_lock:
+                    return model.decode(z[None], geometric_masking=geometric_masking, greedy=True)[0]
+            finally:
+                self._prefetch.yield_to_interactive.clear()
 
         return self._decoded.get_or_make((z.tobytes(), geometric_masking), make)
+
+    def cached_decode(self, z: np.ndarray, *, geometric_masking: bool = True) -> Design | None:
+        """The decoded design of ``z`` if known already (never decodes)."""
+        return self._decoded.peek((unit_genome(z).tobytes(), geometric_masking))
+
+    def prefetch(self, zs: np.ndarray, *, geometric_masking: bool = True) -> None:
+        """Decode and view the genomes ``zs`` (K, 32) in the background, in that order,
+        replacing any earlier prefetch. The slerp track is prefetched this way, so moving
+        the slider lands on finished bodies."""
+        if self.genome is None:
+            return
+        self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking)
+
+    def prefetch_idle(self, timeout_s: float | None = None) -> bool:
+        """Block until the prefetcher has nothing left to do; False on timeout."""
+        return self._prefetch.wait_idle(timeout_s)
+
+    def _decode_batch(self, zs: list[np.ndarray], geometric_masking: bool) -> None:
+        """Decode several genomes in one batch into the cache (the prefetcher's step)."""
+        model = self._require_genome()
+        todo = [z for z in zs if self._decoded.peek((z.tobytes(), geometric_masking)) is None]
+        if not todo:
+            return
+        with self._model_lock:
+            designs = model.decode(np.stack(todo), geometric_masking=geometric_masking, greedy=True)
+        for z, d in zip(todo, designs, strict=True):
+            self._decoded.get_or_make((z.tobytes(), geometric_masking), lambda d=d: d)
 
     def encode(self, design: Design) -> np.ndarray:
         """The genome (32,) of ``design`` on S³¹ (memoised)."""
@@ -268,6 +341,62 @@ class DesignService:
     def cached_kit(self, design: Design) -> Any | None:
         """The kit of ``design`` if one was built already (never builds)."""
         return self._kits.peek(design)
+
+
+class _Prefetcher:
+    """A background thread that decodes (in small batches) and views a list of genomes,
+    the most recent list replacing the last; it pauses while an interactive decode waits."""
+
+    def __init__(self, service: DesignService) -> None:
+        self._service = service
+        self._cv = threading.Condition()
+        self._todo: list[np.ndarray] = []
+        self._masking = True
+        self._busy = False
+        self._thread: threading.Thread | None = None
+        self.yield_to_interactive = threading.Event()
+        self.done = 0
+        """Genomes prefetched so far."""
+        self.last_error: BaseException | None = None
+        """The last failure (a prefetch is a guess: failures are kept, not raised)."""
+
+    def replace(self, zs: list[np.ndarray], masking: bool) -> None:
+        with self._cv:
+            self._todo = list(zs)
+            self._masking = masking
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="studio-prefetch", daemon=True)
+                self._thread.start()
+            self._cv.notify_all()
+
+    def wait_idle(self, timeout_s: float | None) -> bool:
+        with self._cv:
+            return self._cv.wait_for(lambda: not self._todo and not self._busy, timeout=timeout_s)
+
+    def _run(self) -> None:
+        svc = self._service
+        while True:
+            with self._cv:
+                self._cv.wait_for(lambda: bool(self._todo))
+                n = svc.config.prefetch_batch
+                batch, self._todo = self._todo[:n], self._todo[n:]
+                masking = self._masking
+                self._busy = True
+            try:
+                while self.yield_to_interactive.is_set():
+                    time.sleep(0.005)
+                svc._decode_batch(batch, masking)
+                for z in batch:
+                    if self.yield_to_interactive.is_set():
+                        time.sleep(0.005)
+                    svc.view(svc.decode(z, geometric_masking=masking))
+                self.done += len(batch)
+            except Exception as exc:  # the interactive path meets the same error and reports it
+                self.last_error = exc
+            finally:
+                with self._cv:
+                    self._busy = False
+                    self._cv.notify_all()
 
 
 def _genome_fn(name: str) -> Callable[..., Any]:

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import math
 
+from backend.api import DesignView
 from backend.api._messages import DesignReport
-from backend.compiler import CompiledDesign
 from backend.design import Design
 
 
-def design_summary_md(cd: CompiledDesign, *, source: str = "") -> str:
-    """Markdown of a compiled design: topology, joints, validity and every reason."""
-    d = cd.design
-    r = DesignReport(**cd.report())
+def design_summary_md(view: DesignView, *, source: str = "") -> str:
+    """Markdown of a design's view: topology, joints, validity and every reason."""
+    d = view.design
+    r = DesignReport(**view.report)
     size_cm = " × ".join(f"{100 * s:.1f}" for s in r.size_m)
     lines = [f"*{source}*", ""] if source else []
     lines += [

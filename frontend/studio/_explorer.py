@@ -19,6 +19,15 @@ CORNER_NAMES = ("A", "B", "C", "D")
 """Corner genomes: the slider walks A → B; the pad spans A (0,0), B (1,0), C (0,1), D (1,1)."""
 MAX_HISTORY = 200
 """Steps kept for "Back"."""
+T_STEP = 0.01
+"""Slider resolution: positions are snapped to it, so a position is one cached genome."""
+PAD_STEP = 0.05
+"""Pad resolution (21 × 21 positions)."""
+
+
+def snap(x: float, step: float) -> float:
+    """``x`` clipped to [0, 1] and rounded to a multiple of ``step`` (2 decimals)."""
+    return round(round(float(np.clip(x, 0.0, 1.0)) / step) * step, 2)
 
 
 def nudge(z: np.ndarray, direction: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -87,12 +96,27 @@ class Explorer:
 
     # ----- continuous moves (sliders): not recorded in the history --------------------------
     def set_t(self, t: float) -> None:
-        self.state = replace(self.state, mode="slerp", t=float(np.clip(t, 0.0, 1.0)))
+        self.state = replace(self.state, mode="slerp", t=snap(t, T_STEP))
 
     def set_pad(self, u: float, v: float) -> None:
-        self.state = replace(
-            self.state, mode="pad", u=float(np.clip(u, 0.0, 1.0)), v=float(np.clip(v, 0.0, 1.0))
-        )
+        self.state = replace(self.state, mode="pad", u=snap(u, PAD_STEP), v=snap(v, PAD_STEP))
+
+    def track(self, *, limit: int = 121) -> list[np.ndarray]:
+        """The genomes the sliders can reach from here, nearest first (at most ``limit``):
+        the whole A→B track in slerp mode, the nearest pad positions in pad mode. Each is
+        computed exactly as :attr:`z` would be there, so a prefetch hits the same cache key."""
+        s = self.state
+        if s.mode == "slerp":
+            ts = sorted(
+                (snap(k * T_STEP, T_STEP) for k in range(round(1 / T_STEP) + 1)), key=lambda t: abs(t - s.t)
+            )
+            return [self.service.slerp(s.corners[0], s.corners[1], t) for t in ts[:limit]]
+        n = round(1 / PAD_STEP) + 1
+        grid = [
+            (snap(i * PAD_STEP, PAD_STEP), snap(j * PAD_STEP, PAD_STEP)) for i in range(n) for j in range(n)
+        ]
+        grid.sort(key=lambda p: (p[0] - s.u) ** 2 + (p[1] - s.v) ** 2)
+        return [self.service.slerp4(s.corners, u, v) for u, v in grid[:limit]]
 
     # ----- discrete steps: recorded, so "Back" undoes them ----------------------------------
     def _push(self) -> None:

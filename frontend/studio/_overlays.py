@@ -1,7 +1,8 @@
 """What the inspector can lay over the body: the voxel grid and the kinematic graph.
 
-Everything here is drawn from a :class:`~backend.compiler.CompiledDesign` with vectorised
-numpy; positions are metres in the world frame (hub centre at the origin, +z up).
+The voxels come from a :class:`~backend.compiler.CompiledDesign`, the graph from its
+:class:`~backend.compiler.KinematicGraph`; all vectorised numpy, positions in metres in the
+world frame (hub centre at the origin, +z up).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import numpy as np
 import trimesh
 import viser
 
-from backend.compiler import CompiledDesign
+from backend.compiler import CompiledDesign, KinematicGraph
 from frontend.studio._colours import part_rgb
 
 VOXEL_NODE = "/overlay/voxels"
@@ -83,10 +84,9 @@ def draw_voxels(scene: viser.SceneApi, cd: CompiledDesign) -> list[viser.SceneNo
     return [boxes, outline]
 
 
-def graph_segments(cd: CompiledDesign) -> tuple[np.ndarray, np.ndarray]:
+def graph_segments(g: KinematicGraph) -> tuple[np.ndarray, np.ndarray]:
     """``(edges (E, 2, 3), hinge axes (J, 2, 3))``: chain edges and a short segment along
     each joint's hinge axis, centred on the joint."""
-    g = cd.graph
     edges = g.positions_m[g.edges]
     joints = g.positions_m[1:]
     axes = g.axes[1:] * HINGE_HALF_LENGTH_M
@@ -94,11 +94,10 @@ def graph_segments(cd: CompiledDesign) -> tuple[np.ndarray, np.ndarray]:
     return edges, hinges
 
 
-def draw_graph(scene: viser.SceneApi, cd: CompiledDesign) -> list[viser.SceneNodeHandle]:
+def draw_graph(scene: viser.SceneApi, g: KinematicGraph) -> list[viser.SceneNodeHandle]:
     """Joints (spheres coloured by appendage), chain edges (dark) and hinge axes (orange);
     returns the handles drawn."""
-    g = cd.graph
-    edges, hinges = graph_segments(cd)
+    edges, hinges = graph_segments(g)
     out: list[viser.SceneNodeHandle] = []
     if len(edges):
         out.append(

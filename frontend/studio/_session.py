@@ -16,23 +16,19 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from backend.api import DesignService, GenomeUnavailableError
+from backend.api import DesignService, DesignView, GenomeUnavailableError
 from backend.api._messages import GenomeMsg
-from backend.compiler import CompiledDesign
 from backend.design import MAX_JSON_BYTES, Design, DesignError, sample_design
 from frontend.studio._barcode import barcode_figure
 from frontend.studio._body import BodyView
 from frontend.studio._describe import design_parameters_md, design_summary_md
-from frontend.studio._explorer import Explorer
+from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer
 from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
 from frontend.studio._worker import LatestWorker
 
 if TYPE_CHECKING:
     from frontend.studio._app import Studio
-
-SLIDER_STEP = 0.01
-"""Resolution of the slerp slider and the pad (each step is one cached genome)."""
 
 
 class StudioSession:
@@ -46,7 +42,8 @@ class StudioSession:
         self.rng = np.random.default_rng(studio.config.seed + client.client_id)
         self.design: Design | None = None
         """The design on show."""
-        self.compiled: CompiledDesign | None = None
+        self.view: DesignView | None = None
+        """Report, graph and meshes of the design on show."""
         self.z: np.ndarray | None = None
         """The genome the body on show was decoded from (None for a design shown as is)."""
         self.source = ""
@@ -72,6 +69,7 @@ class StudioSession:
         client.camera.look_at = (0.0, 0.0, 0.0)
         if self.explorer is not None:
             self.worker.submit(self.refresh_genome)
+            self.prefetch_track()
         else:
             first = self.service.gallery()[0]
             self.worker.submit(lambda: self.show_design(first.design, source=f"Gallery design {first.id}"))
@@ -113,13 +111,13 @@ class StudioSession:
         with gui.add_folder("Walk the genome", visible=has):
             self.mode = gui.add_dropdown("Mode", ("slerp A→B", "pad A B C D"))
             self.mode.on_update(self._on_mode)
-            self.t_slider = gui.add_slider("t (A→B)", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0)
+            self.t_slider = gui.add_slider("t (A→B)", min=0.0, max=1.0, step=T_STEP, initial_value=0.0)
             self.t_slider.on_update(self._on_t)
             self.u_slider = gui.add_slider(
-                "pad u", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0, visible=False
+                "pad u", min=0.0, max=1.0, step=PAD_STEP, initial_value=0.0, visible=False
             )
             self.v_slider = gui.add_slider(
-                "pad v", min=0.0, max=1.0, step=SLIDER_STEP, initial_value=0.0, visible=False
+                "pad v", min=0.0, max=1.0, step=PAD_STEP, initial_value=0.0, visible=False
             )
             self.u_slider.on_update(self._on_pad)
             self.v_slider.on_update(self._on_pad)
@@ -199,6 +197,7 @@ class StudioSession:
                 else:
                     self.explorer.set_t(self.t_slider.value)
             self.worker.submit(self.refresh_genome)
+            self.prefetch_track()
 
     def _on_t(self, ev: viser.GuiEvent) -> None:
         if self._ui(ev):
@@ -264,6 +263,14 @@ class StudioSession:
     def _after_step(self) -> None:
         self._sync_walk_gui()
         self.worker.submit(self.refresh_genome)
+        self.prefetch_track()
+
+    def prefetch_track(self) -> None:
+        """Decode, in the background, every position the sliders can reach from here."""
+        if self.explorer is not None:
+            with self.lock:
+                track = self.explorer.track()
+            self.service.prefetch(track)
 
     def _sync_walk_gui(self) -> None:
         s = self.explorer.state
@@ -292,6 +299,7 @@ class StudioSession:
             with self.lock:
                 self.explorer.start_from(z)
             self._sync_walk_gui()
+            self.prefetch_track()
             source += " (its genome is now corner A: move the slider to walk from it)"
         self._show(design, z=z, source=source, t_decode=0.0)
 
@@ -301,14 +309,12 @@ class StudioSession:
 
     def _show(self, design: Design, *, z: np.ndarray | None, source: str, t_decode: float) -> None:
         t1 = time.perf_counter()
-        cd = self.service.compile(design)
-        t2 = time.perf_counter()
-        parts = self.service.view_parts(design)
+        view = self.service.view(design)  # compile + meshes, or a cache hit
         t3 = time.perf_counter()
         with self.lock, self.client.atomic():
-            self.design, self.compiled, self.z, self.source = design, cd, z, source
-            self.body.show(parts)
-            self.summary.content = design_summary_md(cd, source=source)
+            self.design, self.view, self.z, self.source = design, view, z, source
+            self.body.show(view.parts)
+            self.summary.content = design_summary_md(view, source=source)
             self.params.content = design_parameters_md(design)
             self.genome_text.value = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
             if z is not None:
@@ -318,14 +324,13 @@ class StudioSession:
         t4 = time.perf_counter()
         self.last_timing_ms = {
             "decode": 1000 * t_decode,
-            "compile": 1000 * (t2 - t1),
-            "mesh": 1000 * (t3 - t2),
+            "view": 1000 * (t3 - t1),
             "draw": 1000 * (t4 - t3),
             "total": 1000 * (t_decode + t4 - t1),
         }
         self.timing.content = (
-            "*updated in {total:.0f} ms (decode {decode:.0f}, compile {compile:.0f}, "
-            "mesh {mesh:.0f}, draw {draw:.0f})*".format(**self.last_timing_ms)
+            "*updated in {total:.0f} ms (decode {decode:.0f}, compile and mesh {view:.0f}, "
+            "draw {draw:.0f})*".format(**self.last_timing_ms)
         )
         self.updates += 1
 
@@ -338,17 +343,15 @@ class StudioSession:
 
     def _draw_overlays(self) -> None:
         """(Re)draw the toggled overlays of the body on show; remove the others."""
-        cd = self.compiled
-        if cd is None:
+        view = self.view
+        if view is None:
             return
-        for name, on, draw in (
-            ("voxels", self.show_voxels.value, draw_voxels),
-            ("graph", self.show_graph.value, draw_graph),
-        ):
-            for h in self._overlays.pop(name, []):
-                h.remove()
-            if on:
-                self._overlays[name] = draw(self.client.scene, cd)
+        for h in self._overlays.pop("voxels", []) + self._overlays.pop("graph", []):
+            h.remove()
+        if self.show_voxels.value:
+            self._overlays["voxels"] = draw_voxels(self.client.scene, self.service.compile(view.design))
+        if self.show_graph.value:
+            self._overlays["graph"] = draw_graph(self.client.scene, view.graph)
 
     # ----- messages ----------------------------------------------------------------------
     def _notify(self, title: str, body: str) -> None:

@@ -8,7 +8,7 @@ from tests.factories import design, segment
 
 @pytest.fixture(scope="module")
 def service():
-    return DesignService(ServiceConfig(resolution=64, view_pitch_m=0.006, cache_size=2))
+    return DesignService(ServiceConfig(resolution=64, view_pitch_m=0.006, cache_size=2, compile_cache_size=2))
 
 
 def test_compile_matches_the_compiler_and_is_memoised(service):

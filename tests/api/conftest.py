@@ -1,0 +1,20 @@
+"""Shared fixtures of the API tests: a service without optional stages, and its client."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+from backend.api import DesignService, ServiceConfig
+from backend.api._app import create_app
+
+
+@pytest.fixture(scope="session")
+def bare_service() -> DesignService:
+    """Compile and mesh only: no genome model, no kit builder."""
+    return DesignService(ServiceConfig(resolution=64))
+
+
+@pytest.fixture(scope="session")
+def client(bare_service) -> TestClient:
+    return TestClient(create_app(bare_service))

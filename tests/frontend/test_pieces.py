@@ -1,0 +1,165 @@
+"""The studio's pieces that need no browser: genome walk math, barcode, overlays,
+sweep poses, panels and the latest-wins worker."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from backend.api import DesignService, ServiceConfig
+from backend.compiler import compile_design
+from frontend.studio import (
+    LatestWorker,
+    axis_direction,
+    barcode_rows,
+    design_parameters_md,
+    design_summary_md,
+    graph_segments,
+    grid_box_segments,
+    nudge,
+    surface_voxels,
+)
+from frontend.studio._explorer import snap
+from frontend.studio._kitview import pose_about_hinge, sweep_profile
+from tests.factories import design, segment
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def test_nudge_moves_exactly_the_angle_along_the_tangent():
+    rng = np.random.default_rng(1)
+    z = _unit(rng.standard_normal(32))
+    d = rng.standard_normal(32)
+    for angle in (0.05, 0.3, -0.4, 1.2):
+        w = nudge(z, d, angle)
+        assert np.linalg.norm(w) == pytest.approx(1.0, abs=1e-12)
+        assert np.arccos(np.clip(w @ z, -1, 1)) == pytest.approx(abs(angle), abs=1e-9)
+        # It moved within the plane of z and the tangent part of d.
+        t = _unit(d - (d @ z) * z)
+        np.testing.assert_allclose(w, np.cos(angle) * z + np.sin(angle) * t, atol=1e-12)
+
+
+def test_nudge_along_one_dimension_and_refusals():
+    z = _unit(np.ones(32))
+    w = nudge(z, axis_direction(5), 0.2)
+    moved = w - z
+    assert np.argmax(moved) == 5 and moved[5] > 0
+    assert nudge(z, axis_direction(5, sign=-1.0), 0.2)[5] < z[5]
+    with pytest.raises(ValueError, match="parallel"):
+        nudge(z, 3 * z, 0.1)
+    with pytest.raises(ValueError, match=r"genome dimension must be in \[0, 31\], got 32"):
+        axis_direction(32)
+    with pytest.raises(ValueError, match="32 finite numbers"):
+        nudge(z, np.full(32, np.nan), 0.1)
+    with pytest.raises(ValueError, match="zero vector"):
+        nudge(np.zeros(32), np.ones(32), 0.1)
+
+
+def test_snap_rounds_to_the_slider_grid():
+    assert snap(0.347, 0.01) == 0.35
+    assert snap(0.347, 0.05) == 0.35
+    assert snap(0.324, 0.05) == 0.3
+    assert snap(-2.0, 0.01) == 0.0 and snap(7.0, 0.05) == 1.0
+    assert snap(35 * 0.01, 0.01) == 0.35  # 0.35000000000000003 → the browser's 0.35
+
+
+def test_barcode_rows_split_signs():
+    z = np.zeros(32)
+    z[0], z[3] = 0.6, -0.8
+    rows = barcode_rows(z)
+    assert rows.shape == (2, 32)
+    assert rows[0, 0] == 0.6 and rows[1, 0] == 0.0
+    assert rows[0, 3] == 0.0 and rows[1, 3] == 0.8
+    np.testing.assert_array_equal(rows[0] - rows[1], z)
+    assert (rows >= 0).all()
+
+
+def test_surface_voxels_of_a_solid_cube_are_its_shell():
+    labels = np.zeros((8, 8, 8), dtype=np.int16)
+    labels[2:6, 2:6, 2:6] = 3
+    idx, lab = surface_voxels(labels)
+    assert len(idx) == 4**3 - 2**3  # 56: all but the 2³ core
+    assert (lab == 3).all()
+    assert not any((i > 2).all() and (i < 5).all() for i in idx)
+
+
+def test_grid_box_has_the_cubes_twelve_edges():
+    seg = grid_box_segments(0.64)
+    assert seg.shape == (12, 2, 3)
+    lengths = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+    np.testing.assert_allclose(lengths, 0.64)
+    assert np.abs(seg).max() == pytest.approx(0.32)
+
+
+def test_graph_segments_follow_the_chain_and_the_hinges():
+    cd = compile_design(design([[segment(), segment()]]), resolution=32)
+    edges, hinges = graph_segments(cd.graph)
+    g = cd.graph
+    assert edges.shape == (2, 2, 3) and hinges.shape == (2, 2, 3)
+    np.testing.assert_allclose(edges[0, 0], g.positions_m[0])
+    np.testing.assert_allclose(edges[1, 1], g.positions_m[2])
+    mid = hinges.mean(axis=1)
+    np.testing.assert_allclose(mid, g.positions_m[1:], atol=1e-12)
+    axis = hinges[:, 1] - hinges[:, 0]
+    np.testing.assert_allclose(axis / np.linalg.norm(axis, axis=1, keepdims=True), g.axes[1:], atol=1e-12)
+
+
+def test_sweep_profile_reaches_both_limits_and_returns():
+    a = sweep_profile(-0.5, 1.2, 48)
+    assert a[0] == 0.0
+    assert a.max() == pytest.approx(1.2) and a.min() == pytest.approx(-0.5)
+    assert np.argmax(a) < np.argmin(a)  # up first, then down
+    assert abs(a[-1]) < 0.2
+
+
+def test_pose_about_hinge_turns_points_about_the_joint():
+    j = np.array([0.1, -0.05, 0.02])
+    axis = np.array([0.0, 0.0, 1.0])
+    wxyz, pos = pose_about_hinge(j, axis, np.pi / 2)
+    import viser.transforms as vtf
+
+    R = vtf.SO3(np.asarray(wxyz)).as_matrix()
+    x = j + np.array([0.03, 0.0, 0.0])
+    moved = R @ x + pos
+    np.testing.assert_allclose(moved, j + np.array([0.0, 0.03, 0.0]), atol=1e-12)
+    np.testing.assert_allclose(R @ j + pos, j, atol=1e-12)  # the joint stays put
+
+
+def test_summary_and_parameter_panels_state_the_design():
+    svc = DesignService(ServiceConfig(resolution=32))
+    ok = svc.view(design([[segment(), segment()], [segment()]]))
+    md = design_summary_md(ok, source="Sampled")
+    assert md.startswith("*Sampled*")
+    assert "**Topology** `(2, 1)`" in md and "**joints** 3" in md and "**Valid**: yes" in md
+    bad = svc.view(design([[segment(length_m=0.06) for _ in range(8)]]))
+    md = design_summary_md(bad)
+    assert "**Valid**: no (1 reason)" in md and "- `outside_grid`: a0_s" in md
+    params = design_parameters_md(ok.design)
+    assert params.count("\n| 0 | yes |") == 1 and "**Appendage 1** (spoke 1, 1 segments)" in params
+    assert "| 1 | lateral | 0° | 0° | 4.0 | 2.0 | 2.0 | 1.00 | 0° |" in params
+
+
+def test_latest_worker_drops_superseded_jobs():
+    errors: list[BaseException] = []
+    w = LatestWorker("t", on_error=errors.append)
+    gate = threading.Event()
+    ran: list[int] = []
+    w.submit(lambda: (gate.wait(5), ran.append(0)))
+    time.sleep(0.05)  # job 0 is running and holds the worker
+    for i in range(1, 6):
+        w.submit(lambda i=i: ran.append(i))
+    gate.set()
+    assert w.wait_idle(5)
+    assert ran == [0, 5] and w.dropped == 4
+    w.submit(lambda: 1 / 0)
+    assert w.wait_idle(5)
+    assert len(errors) == 1 and isinstance(errors[0], ZeroDivisionError)
+    w.submit(lambda: ran.append(6))  # the worker survived the error
+    assert w.wait_idle(5) and ran[-1] == 6
+    w.close()
