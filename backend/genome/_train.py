@@ -227,7 +227,7 @@ def train(
                             "step": step,
                             "epoch": round(step / per_epoch, 4),
                             "lr": opt.param_groups[0]["lr"],
-                            "loss": round(float(parts.total), 5),
+                            "loss": round(float(parts.total.detach()), 5),
                             "contrastive": round(parts.contrastive, 5),
                             "reconstruction": round(parts.reconstruction, 5),
                             "kl": round(parts.kl, 5),
@@ -241,7 +241,7 @@ def train(
                     window_t, window_n = 0.0, 0
                 if bar:
                     bar.update(1)
-                    bar.set_postfix(loss=f"{float(parts.total):.3f}", acc=f"{parts.token_accuracy:.3f}")
+                    bar.set_postfix(loss=f"{float(parts.total.detach()):.3f}", acc=f"{parts.token_accuracy:.3f}")
                 if time.monotonic() - last_ck > tc.checkpoint_every_s:
                     save()
                     last_ck = time.monotonic()

@@ -1,0 +1,110 @@
+"""``morpho genome``: encode/decode/eval/train end to end on a tiny run, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from backend.design import Design, sample_designs
+from backend.genome._eval import METRIC_KEYS
+
+
+@pytest.fixture(scope="module")
+def design_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("d") / "d.json"
+    p.write_text(next(iter(sample_designs(1, seed=8))).to_json())
+    return p
+
+
+def _one_line_error(capsys, code, rc, needle):
+    err = capsys.readouterr().err
+    assert rc == code
+    assert err.count("\n") == 1 and err.startswith("morpho: error:") and needle in err, err
+    assert "Traceback" not in err
+
+
+def test_encode_then_decode_round_trip(tiny_run, design_file, tmp_path, capsys):
+    assert main(["genome", "encode", str(design_file), "--checkpoint", str(tiny_run)]) == 0
+    z = json.loads(capsys.readouterr().out)
+    assert len(z) == 32 and np.linalg.norm(z) == pytest.approx(1.0, abs=1e-5)
+    out = tmp_path / "dec.json"
+    assert (
+        main(["genome", "decode", "--z", json.dumps(z), "--checkpoint", str(tiny_run), "--out", str(out)])
+        == 0
+    )
+    assert "wrote" in capsys.readouterr().out
+    assert isinstance(Design.from_json(out.read_text()), Design)
+    assert main(["genome", "decode", "--seed", "3", "--checkpoint", str(tiny_run)]) == 0
+    assert isinstance(Design.from_json(capsys.readouterr().out), Design)
+    zf = tmp_path / "z.json"
+    zf.write_text(json.dumps(z))
+    assert main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--sample"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("z", "needle"),
+    [
+        ("[1, 2", "not valid JSON"),
+        ("[1, 2, 3]", "must have 32 numbers, got 3"),
+        (json.dumps([float("nan")] * 32).replace("NaN", "NaN"), "NaN"),
+        (json.dumps([0] * 32), "zero vector"),
+        ('{"a": 1}', "JSON list of 32 numbers"),
+        (json.dumps(["x"] * 32), "JSON list of 32 numbers"),
+    ],
+)
+def test_decode_bad_z_is_one_line_exit_2(tiny_run, capsys, z, needle):
+    rc = main(["genome", "decode", "--z", z, "--checkpoint", str(tiny_run)])
+    _one_line_error(capsys, 2, rc, needle)
+
+
+def test_bad_inputs_are_one_line_exit_2(tiny_run, design_file, tmp_path, capsys):
+    _one_line_error(capsys, 2, main(["genome", "encode", str(tmp_path / "no.json")]), "no such file")
+    rc = main(["genome", "encode", str(design_file), "--checkpoint", str(tmp_path / "none.pt")])
+    _one_line_error(capsys, 2, rc, "no such genome checkpoint")
+    bad = tmp_path / "bad.pt"
+    bad.write_text("x")
+    _one_line_error(
+        capsys, 2, main(["genome", "decode", "--seed", "1", "--checkpoint", str(bad)]), "not a genome"
+    )
+    rc = main(["genome", "train", "--profile", "nope", "--out", str(tmp_path / "r")])
+    _one_line_error(capsys, 2, rc, "unknown profile")
+    rc = main(["genome", "train", "--out", str(tiny_run)])
+    _one_line_error(capsys, 2, rc, "already holds a run")
+    rc = main(["genome", "train", "--resume", "--out", str(tmp_path / "fresh")])
+    _one_line_error(capsys, 2, rc, "nothing to resume")
+    with pytest.raises(SystemExit) as exc:
+        main(["genome", "decode", "--z", "[1]", "--seed", "2"])
+    assert exc.value.code == 2
+
+
+def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, capsys):
+    out = tmp_path / "eval.json"
+    rc = main(
+        [
+            "genome",
+            "eval",
+            "--checkpoint",
+            str(tiny_run),
+            "--data",
+            str(tiny_data),
+            "--n-test",
+            "12",
+            "--json",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    metrics = json.loads(out.read_text())
+    assert tuple(metrics) == METRIC_KEYS
+    for k, v in metrics.items():
+        assert -1.0 <= v <= 1.0, k
+    # A 6-step model still decodes the grammar's appendage count from... anything: validity
+    # with geometric masking is a property of the mask, not of training.
+    assert metrics["validity_geometric_masking"] == 1.0
+    text = capsys.readouterr().out
+    assert "Ours (200k)" in text and "this model" in text
+    rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])
+    _one_line_error(capsys, 2, rc, "fewer than --n-test")

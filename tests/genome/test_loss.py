@@ -1,0 +1,58 @@
+"""NT-Xent and the sequence cross-entropy on hand-worked batches."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from backend.genome._loss import nt_xent, sequence_ce
+from backend.genome._tokens import PAD, VOCAB_SIZE
+
+
+def test_nt_xent_two_pairs_by_hand():
+    # Unit vectors: a1 = (1, 0), a2 = (0, 1), b1 = (0.6, 0.8), b2 = (0.8, 0.6).
+    # Similarities: a1·a2 = 0, a1·b1 = 0.6, a1·b2 = 0.8, a2·b1 = 0.8, a2·b2 = 0.6, b1·b2 = 0.96.
+    # With tau = 0.5 the logits are twice these. Rows (positive over all k != i):
+    #   a1: e^1.2 / (e^0 + e^1.2 + e^1.6)      a2: e^1.2 / (e^0 + e^1.6 + e^1.2)
+    #   b1: e^1.2 / (e^1.2 + e^1.6 + e^1.92)   b2: e^1.2 / (e^1.6 + e^1.2 + e^1.92)
+    e = math.exp
+    la = -math.log(e(1.2) / (e(0.0) + e(1.2) + e(1.6)))
+    lb = -math.log(e(1.2) / (e(1.2) + e(1.6) + e(1.92)))
+    expected = (2 * la + 2 * lb) / 4
+    assert expected == pytest.approx(1.270713, abs=1e-5)
+    z1 = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    z2 = torch.tensor([[0.6, 0.8], [0.8, 0.6]])
+    assert float(nt_xent(z1, z2, temperature=0.5)) == pytest.approx(expected, abs=1e-6)
+    # Scale does not matter: the loss normalises (the no-sphere ablation uses it too).
+    assert float(nt_xent(3 * z1, 0.5 * z2, temperature=0.5)) == pytest.approx(expected, abs=1e-6)
+
+
+def test_nt_xent_is_symmetric_in_views_and_lower_for_aligned_pairs():
+    g = torch.Generator().manual_seed(0)
+    z1 = torch.randn(8, 32, generator=g)
+    noise = torch.randn(8, 32, generator=g)
+    near, far = nt_xent(z1, z1 + 0.01 * noise), nt_xent(z1, noise)
+    assert float(near) < float(far)
+    assert float(nt_xent(z1, noise)) == pytest.approx(float(nt_xent(noise, z1)), abs=1e-6)
+
+
+def test_nt_xent_rejects_mismatched_shapes():
+    with pytest.raises(ValueError, match="one shape"):
+        nt_xent(torch.zeros(3, 4), torch.zeros(2, 4))
+
+
+def test_sequence_ce_uniform_and_confident_by_hand():
+    logits = torch.zeros(2, 3, VOCAB_SIZE)
+    targets = torch.tensor([[5, 6, PAD], [7, 8, 9]])
+    # Uniform logits: -log(1/V) at every real target.
+    ce = sequence_ce(logits, targets)
+    assert ce.tolist() == pytest.approx([math.log(VOCAB_SIZE)] * 2, abs=1e-5)
+    # Row 0: a logit of 10 on the first target, so that term is log(e^10 + V - 1) - 10;
+    # the PAD target must not count (mean over 2 real targets).
+    logits[0, 0, 5] = 10.0
+    first = math.log(math.exp(10.0) + VOCAB_SIZE - 1) - 10.0
+    ce = sequence_ce(logits, targets)
+    assert float(ce[0]) == pytest.approx((first + math.log(VOCAB_SIZE)) / 2, abs=1e-5)
+    assert float(ce[1]) == pytest.approx(math.log(VOCAB_SIZE), abs=1e-5)

@@ -1,0 +1,78 @@
+"""GenomeModel: load, encode, decode, bad genomes; the shipped model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from backend.compiler import compile_design
+from backend.design import Design, sample_designs
+from backend.genome import SHIPPED_MODEL, GenomeModel, export_model
+
+
+@pytest.fixture(scope="module")
+def model(tiny_run, tmp_path_factory):
+    path = export_model(tiny_run / "checkpoint.pt", tmp_path_factory.mktemp("m") / "genome.pt")
+    return GenomeModel.load(path)
+
+
+@pytest.fixture(scope="module")
+def designs():
+    return list(sample_designs(3, seed=21))
+
+
+def test_encode_gives_unit_genomes_and_is_deterministic(model, designs):
+    z = model.encode(designs)
+    assert z.shape == (3, 32) and z.dtype == np.float32
+    np.testing.assert_allclose(np.linalg.norm(z, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_array_equal(model.encode(designs), z)
+    # Batch composition does not change a design's genome (BatchNorm in eval mode).
+    np.testing.assert_allclose(model.encode(designs[1:2])[0], z[1], atol=1e-5)
+    assert model.encode([]).shape == (0, 32)
+
+
+def test_decode_returns_designs_and_masking_keeps_them_geometrically_valid(model, designs):
+    z = model.encode(designs)
+    out = model.decode(z, geometric_masking=True)
+    assert len(out) == 3 and all(isinstance(d, Design) for d in out)
+    assert all(compile_design(d, resolution=128).geometric_valid for d in out)
+    again = model.decode(z, geometric_masking=True)
+    assert [d.to_json() for d in again] == [d.to_json() for d in out]
+    # A single (32,) genome and a non-unit vector name the same point.
+    one = model.decode(3.0 * z[0], geometric_masking=True)
+    assert one[0].to_json() == out[0].to_json()
+    s1 = model.decode(z, greedy=False, seed=4, geometric_masking=False)
+    s2 = model.decode(z, greedy=False, seed=4, geometric_masking=False)
+    assert [d.to_json() for d in s1] == [d.to_json() for d in s2]
+
+
+@pytest.mark.parametrize(
+    ("z", "match"),
+    [
+        (np.zeros(31), "32 numbers, got 31"),
+        (np.r_[np.ones(31), np.nan], "NaN"),
+        (np.zeros(32), "zero vector"),
+        (np.ones((2, 3, 32)), "32 numbers"),
+    ],
+)
+def test_decode_rejects_bad_genomes(model, z, match):
+    with pytest.raises(ValueError, match=match):
+        model.decode(z)
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such genome checkpoint"):
+        GenomeModel.load(tmp_path / "missing.pt")
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a genome checkpoint"):
+        GenomeModel.load(junk)
+
+
+def test_shipped_model_loads_without_a_path(designs):
+    assert SHIPPED_MODEL.is_file(), f"the shipped model {SHIPPED_MODEL} is missing"
+    m = GenomeModel.load()
+    assert m.config.profile == "cpu"
+    z = m.encode(designs[:1])
+    np.testing.assert_allclose(np.linalg.norm(z, axis=1), 1.0, atol=1e-5)
+    assert isinstance(m.decode(z)[0], Design)

@@ -1,0 +1,105 @@
+"""The network and its configs: encoder shapes, unit genomes, ablations, profiles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from backend.design import sample_designs
+from backend.genome import ABLATIONS, GenomeConfig, get_config
+from backend.genome._batch import collate
+from backend.genome._data import DesignSet
+from backend.genome._net import GenomeNet, position_mask
+from backend.genome._tokens import (
+    EOS,
+    EXTEND,
+    MAX_LEN,
+    NEW_APPENDAGE,
+    VALUE_OFFSET,
+    VOCAB_SIZE,
+    designs_to_tokens,
+)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    designs = list(sample_designs(6, seed=2))
+    ds = DesignSet.from_designs(designs, resolution=16, oversample=2)
+    return collate(ds, np.arange(6), designs_to_tokens(designs).astype(np.uint8))
+
+
+@pytest.mark.parametrize("ablation", sorted(ABLATIONS))
+def test_every_ablation_encodes_and_trains(batch, ablation):
+    torch.manual_seed(0)
+    net = GenomeNet(get_config("tiny", ablation=ablation))
+    z = net.encode(batch)
+    assert z.shape == (6, 32)
+    norms = z.norm(dim=1)
+    if ablation in ("ours", "no_contrastive"):
+        torch.testing.assert_close(norms, torch.ones(6), atol=1e-5, rtol=0)
+    else:
+        assert not torch.allclose(norms, torch.ones(6), atol=1e-3)
+    parts = net.loss(batch, torch.Generator().manual_seed(0))
+    assert torch.isfinite(parts.total)
+    parts.total.backward()
+    grads = [p.grad for p in net.encoder.parameters() if p.grad is not None]
+    assert grads and any(float(g.abs().sum()) > 0 for g in grads)
+    if ABLATIONS[ablation].get("contrastive_weight", 1.0) == 0:
+        assert parts.contrastive == 0.0
+    else:
+        assert parts.contrastive > 0
+    assert (parts.kl > 0) == (ablation == "vae")
+
+
+def test_reconstruction_starts_near_uniform_over_legal_tokens(batch):
+    torch.manual_seed(0)
+    net = GenomeNet(get_config("tiny"))
+    parts = net.loss(batch, torch.Generator().manual_seed(0))
+    # Position masking leaves 2..128 legal tokens per position; a fresh net is close to
+    # uniform over them, so the loss sits well below log(VOCAB) and above 0.
+    assert 0.5 < parts.reconstruction < np.log(VOCAB_SIZE)
+
+
+def test_position_mask_matches_token_layout():
+    m = position_mask()
+    assert m.shape == (MAX_LEN, VOCAB_SIZE)
+    assert m[40].nonzero().flatten().tolist() == [EOS, NEW_APPENDAGE, EXTEND]
+    # Position 1 is the hub aspect (first root parameter): its bins only.
+    from backend.design import root_param_specs
+
+    bins = root_param_specs()[0].bins
+    assert m[1].nonzero().flatten().tolist() == list(range(VALUE_OFFSET, VALUE_OFFSET + bins))
+    assert not m[0].any()
+
+
+def test_paper_profile_matches_the_papers_tables():
+    cfg = get_config("paper")
+    assert cfg.data.resolution == 128
+    assert (cfg.encoder.stem_width, cfg.encoder.stage_widths) == (32, (64, 128, 256, 512))
+    assert (
+        cfg.encoder.blocks_per_stage == 2
+        and cfg.encoder.graph_width == 128
+        and cfg.encoder.fusion_width == 512
+    )
+    d = cfg.decoder
+    assert (d.width, d.layers, d.heads, d.ff, d.memory) == (384, 4, 8, 1536, 8)
+    t = cfg.train
+    assert (t.temperature, t.reconstruction_weight, t.weight_decay, t.grad_clip) == (0.5, 1.0, 1e-6, 10.0)
+    # Five stride-2 steps take 128³ to 4³ (stem + four stages), as in the table.
+    net = GenomeNet(cfg)
+    x = torch.zeros(1, 2, 128, 128, 128)
+    assert net.encoder.voxel.stages(net.encoder.voxel.stem(x)).shape == (1, 512, 4, 4, 4)
+
+
+def test_config_round_trip_and_errors():
+    cfg = get_config("cpu", ablation="vae")
+    assert GenomeConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown profile"):
+        get_config("gpu")
+    with pytest.raises(ValueError, match="unknown ablation"):
+        get_config("cpu", ablation="nope")
+    bad = cfg.to_dict()
+    bad["train"]["learning_rate"] = 1
+    with pytest.raises(ValueError, match="learning_rate"):
+        GenomeConfig.from_dict(bad)
