@@ -25,8 +25,9 @@ from typing import Any, Literal
 class DataConfig:
     """Where the designs come from and how they are voxelised."""
 
-    n_train: int = 100_000
-    """Training designs (the paper: 2M for ``paper``; SPEC: ~10⁵ for ``cpu``)."""
+    n_train: int = 34_000
+    """Training designs (the paper: 2M for ``paper``; ``cpu``: 34k, what 2 shared cores could
+    voxelise in the time there was; SPEC asks ~10⁵)."""
     resolution: int = 32
     """Voxels per side of the encoder's grid."""
     oversample: int = 3
@@ -84,7 +85,7 @@ class TrainConfig:
 
     batch: int = 48
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 6000
+    steps: int = 3600
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""
