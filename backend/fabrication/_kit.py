@@ -53,7 +53,7 @@ from backend.fabrication._mass import (
 from backend.fabrication._mjcf import mjcf_xml
 from backend.fabrication._mount import FabReason, FitConfig, JointMount, plan_mounts
 from backend.fabrication._solid import build_fields, part_field
-from backend.fabrication._sweep import JointSweep, SweepConfig, sweep_joint
+from backend.fabrication._sweep import JointSweep, SweepConfig, rotation, sweep_joint
 from backend.fabrication._urdf import JointSpec, LinkSpec, urdf_xml
 
 KIT_FORMAT = "morpho.kit/1"
@@ -143,6 +143,17 @@ class Kit:
         for m in self.mounts:
             out += [(m.name, b) for b in (m.servo(), *m.frame(), *m.h101(), m.h101_inserts())]
         return out
+
+    def joint_transform(self, joint: str, angle_rad: float) -> np.ndarray:
+        """(4, 4) world transform that turns joint ``joint``'s child (and its hinge frame)
+        by ``angle_rad`` from the rest pose about the hinge: for animating sweeps."""
+        m = next((x for x in self.mounts if x.name == joint), None)
+        if m is None:
+            raise KeyError(f"no joint {joint!r}; joints are {[x.name for x in self.mounts]}")
+        R = rotation(m.axis, angle_rad)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, m.joint_m - R @ m.joint_m
+        return T
 
     def to_zip_bytes(self) -> bytes:
         """The kit as a zip archive (sorted names, fixed timestamps: same kit, same bytes)."""

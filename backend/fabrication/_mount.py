@@ -33,8 +33,10 @@ the servo is 20 × 34 × 26 mm and sections are 1-4 cm, so a third of a servo in
 and a third of an insert block in material are what a 2-2.5 cm section offers; stricter
 values reject almost every sampled design, laxer ones would pass servos that hang in air.
 
-Shares are measured on a 1 mm lattice of points inside each box against the compiler's
-part SDFs (the designed solids, before any carving).
+Shares are measured on a 1 mm lattice of points inside each box against the parts as they
+will be printed before carving: the compiler's SDFs with the knuckle splits applied
+(:func:`~backend.fabrication._solid.split_sdf`), so a short parent's proximal cap, which
+belongs to the grandparent's knuckle, does not count as backing.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from backend.fabrication._hardware import (
     h101_insert_block,
     servo_box,
 )
+from backend.fabrication._solid import KnuckleCut, knuckle_cuts, split_sdf
 
 MOUNTS = ("radial", "lateral+x", "lateral-x")
 """Candidate parent-side mounts, in tie-break order."""
@@ -151,9 +154,9 @@ class JointMount:
         }
 
 
-def _inside_share(part: Part, box: Box, pitch_m: float) -> float:
+def _inside_share(part: Part, cuts: list[KnuckleCut], box: Box, pitch_m: float) -> float:
     pts = box.sample_points(pitch_m)
-    return float(np.mean(part.evaluate(pts) < 0.0))
+    return float(np.mean(split_sdf(part, cuts, pts) < 0.0))
 
 
 def _overlap_share(a: list[Box], b: list[Box], pitch_m: float) -> float:
@@ -179,6 +182,7 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
     cfg = config or FitConfig()
     skel = compiled.skeleton
     by_name = {p.name: p for p in compiled.parts}
+    cuts = knuckle_cuts(compiled)
     mounts: list[JointMount] = []
     for n, sf in enumerate(skel.segments):
         if sf.index == 0:
@@ -190,11 +194,11 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
         name = f"a{sf.appendage}_s{sf.index}"
         parent, child = by_name[parent_name], by_name[name]
         T = servo_frame(sf.joint_m, sf.hinge_axis_world, parent_x)
-        enclosed = _inside_share(parent, servo_box(T), cfg.sample_pitch_m)
-        backing = {m: _inside_share(parent, frame_boxes(T, m)[1], cfg.sample_pitch_m) for m in MOUNTS}
+        enclosed = _inside_share(parent, cuts, servo_box(T), cfg.sample_pitch_m)
+        backing = {m: _inside_share(parent, cuts, frame_boxes(T, m)[1], cfg.sample_pitch_m) for m in MOUNTS}
         # Max over the candidates in tie-break order (radial first).
         mount = max(MOUNTS, key=lambda m: (backing[m], -MOUNTS.index(m)))
-        hinge = _inside_share(child, h101_insert_block(T), cfg.sample_pitch_m)
+        hinge = _inside_share(child, cuts, h101_insert_block(T), cfg.sample_pitch_m)
         jm = JointMount(
             name=name,
             parent=parent_name,

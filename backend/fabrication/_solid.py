@@ -140,19 +140,58 @@ def split_knuckle(
     parent.field[win] = np.maximum(parent.field[win], (-region).astype(np.float32))
 
 
-def build_fields(compiled: CompiledDesign, *, pitch_m: float) -> dict[str, PartField]:
-    """Every part's print lattice, knuckles split; keyed by part name (root first)."""
+@dataclass(frozen=True)
+class KnuckleCut:
+    """The split of one joint (see module docstring)."""
+
+    parent: str
+    child: str
+    joint_m: np.ndarray
+    normal: np.ndarray
+    """(3,) unit child long axis at the joint (the plane's normal, pointing into the child)."""
+    radius_m: float
+    """The parent is cut only within this distance of the joint."""
+    gap_m: float = KNUCKLE_GAP_M
+
+
+def knuckle_cuts(compiled: CompiledDesign) -> list[KnuckleCut]:
+    """Every joint's split, in appendage-major order."""
     parts = {p.name: p for p in compiled.parts}
-    fields = {name: part_field(p, pitch_m) for name, p in parts.items()}
+    cuts = []
     for sf in compiled.skeleton.segments:
         name = f"a{sf.appendage}_s{sf.index}"
         parent = "root" if sf.index == 0 else f"a{sf.appendage}_s{sf.index - 1}"
         radius = max(_reach_m(parts[name], compiled), _reach_m(parts[parent], compiled)) + 3 * MM
+        n = sf.T_world_segment[:3, 0]
+        cuts.append(KnuckleCut(parent, name, sf.joint_m.copy(), n / np.linalg.norm(n), radius))
+    return cuts
+
+
+def split_sdf(part: Part, cuts: list[KnuckleCut], points_m: np.ndarray) -> np.ndarray:
+    """``part``'s SDF at points (N, 3) → (N,) with the knuckle splits applied (the same
+    solid :func:`build_fields` puts on the lattice)."""
+    f = part.evaluate(points_m)
+    for c in cuts:
+        d = np.asarray(points_m) - c.joint_m
+        s = d @ c.normal
+        if c.child == part.name:
+            f = np.maximum(f, 0.5 * c.gap_m - s)
+        elif c.parent == part.name:
+            region = np.maximum(-0.5 * c.gap_m - s, np.linalg.norm(d, axis=1) - c.radius_m)
+            f = np.maximum(f, -region)
+    return f
+
+
+def build_fields(compiled: CompiledDesign, *, pitch_m: float) -> dict[str, PartField]:
+    """Every part's print lattice, knuckles split; keyed by part name (root first)."""
+    fields = {p.name: part_field(p, pitch_m) for p in compiled.parts}
+    for c in knuckle_cuts(compiled):
         split_knuckle(
-            fields[parent],
-            fields[name],
-            joint_m=sf.joint_m,
-            child_x=sf.T_world_segment[:3, 0],
-            radius_m=radius,
+            fields[c.parent],
+            fields[c.child],
+            joint_m=c.joint_m,
+            child_x=c.normal,
+            radius_m=c.radius_m,
+            gap_m=c.gap_m,
         )
     return fields

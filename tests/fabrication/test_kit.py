@@ -9,7 +9,7 @@ import pytest
 import trimesh
 from conftest import COARSE, arm_design, segment
 
-from backend.fabrication import build_kit, rotation
+from backend.fabrication import build_kit
 from backend.fabrication._hardware import (
     H101_MASS_KG,
     INSERT_MASS_KG,
@@ -70,10 +70,8 @@ def test_parts_do_not_intersect_anywhere_inside_their_limits(two_joint_kit):
         # The steps and the angles halfway between them, out to both limits.
         angles = np.linspace(sw.lower_rad, sw.upper_rad, 4 * round((sw.upper_rad - sw.lower_rad) / 0.26) + 1)
         for a in angles:
-            R = rotation(m.axis, a)
-            T = np.zeros((3, 4))
-            T[:, :3], T[:, 3] = R, m.joint_m - R @ m.joint_m
-            overlap = (parent ^ child.transform(T.tolist())).volume()
+            T = kit.joint_transform(m.name, a)
+            overlap = (parent ^ child.transform(T[:3].tolist())).volume()
             assert overlap < 1e-9, (m.name, a, overlap)  # below 1 mm³: touching at most
 
 
@@ -161,6 +159,14 @@ def test_kit_json_bom_and_readme_describe_the_kit(two_joint_kit):
     readme = kit.files["README.md"].decode()
     assert "millimetres" in readme and "metres" in readme
     assert len(kit.hardware()) == 2 * 7
+    with pytest.raises(KeyError, match="no joint 'a9_s9'"):
+        kit.joint_transform("a9_s9", 0.1)
+    # Turning by 90° about the first hinge (+y through the joint) takes the child's +x to -z.
+    T = kit.joint_transform("a0_s0", np.pi / 2)
+    np.testing.assert_allclose(T[:3, :3] @ [1, 0, 0], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(
+        T[:3, :3] @ kit.mounts[0].joint_m + T[:3, 3], kit.mounts[0].joint_m, atol=1e-12
+    )
 
 
 def test_zip_is_deterministic(two_joint_design, two_joint_kit):

@@ -1,0 +1,192 @@
+"""Kits: rejection by reason, seconds per kit, and the lattice pitch study.
+
+1. Rejection: ``--n-reject`` (200) sampled designs that the compiler finds valid
+   (``sample_designs(n, seed=, accept=compile_design(d, resolution=64).valid)``) go through
+   the fit check; those that pass are built in full (print preset), which adds the
+   ``joint_locked`` and ``part_split`` verdicts. Printed: the share rejected by each reason
+   (a design can have several), by first reason, and the pass rate by joint count; plus
+   the fit-check thresholds' sensitivity.
+2. Timing: seconds per kit (p50/p95) over ``--n-timing`` (≥ 20) designs of the same stream
+   that pass the fit check (so that every stage runs), with the share of each stage.
+3. Pitch (``--pitch-study``): kit time and surface change against a 1 mm lattice for a few
+   small designs, the measurement behind the default 1.5 mm pitch.
+
+Run: ``make bench-kit`` (or ``python benchmarks/bench_kit.py --n-reject 200 --n-timing 20``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import time
+from collections import Counter
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from backend.compiler import compile_design
+from backend.design import sample_designs
+from backend.fabrication import PRESETS, FitConfig, build_kit, plan_mounts
+
+STAGES = ("compile", "fit", "mesh", "sweep", "carve", "export")
+
+
+def _valid(d) -> bool:
+    return compile_design(d, resolution=64).valid
+
+
+def rejection(n: int, seed: int) -> tuple[list, list]:
+    """Fit-check (and build what passes) ``n`` valid designs; returns (rows, built kits)."""
+    rows, kits = [], []
+    for d in sample_designs(n, seed=seed, accept=_valid):
+        mounts = plan_mounts(compile_design(d, resolution=64))
+        reasons = [r.code for m in mounts for r in m.reasons]
+        if not reasons:
+            kit = build_kit(d, config=PRESETS["print"])
+            kits.append(kit)
+            reasons = [r.code for r in kit.reasons]
+        rows.append((d, reasons))
+    return rows, kits
+
+
+def _print_rejection(rows: list, kits: list) -> None:
+    n = len(rows)
+    any_code: Counter = Counter()
+    first: Counter = Counter()
+    for _, reasons in rows:
+        any_code.update(set(reasons))
+        first[reasons[0] if reasons else "accepted"] += 1
+    print(f"\n## Rejection over {n} sampled valid designs (print preset)\n")
+    print("| reason | designs with it | share | first reason | share |")
+    print("|---|---:|---:|---:|---:|")
+    for code in sorted(set(any_code) | set(first) - {"accepted"}, key=lambda c: -any_code[c]):
+        print(
+            f"| {code} | {any_code[code]} | {any_code[code] / n:.1%} | {first[code]} | {first[code] / n:.1%} |"
+        )
+    rejected = n - first["accepted"]
+    print(f"| **rejected (any reason)** | {rejected} | {rejected / n:.1%} | | |")
+    print(f"| **accepted** | {first['accepted']} | {first['accepted'] / n:.1%} | | |")
+    print("\n| joints | designs | accepted | passes fit check |")
+    print("|---|---:|---:|---:|")
+    fit_ok = {id(k.design) for k in kits}
+    for lo, hi in ((1, 5), (6, 10), (11, 15), (16, 25)):
+        sel = [(d, r) for d, r in rows if lo <= d.n_joints <= hi]
+        if sel:
+            acc = sum(not r for _, r in sel)
+            fit = sum(id(d) in fit_ok for d, _ in sel)
+            print(f"| {lo}-{hi} | {len(sel)} | {acc} ({acc / len(sel):.0%}) | {fit} ({fit / len(sel):.0%}) |")
+    per_joint = Counter()
+    joints = 0
+    for d, _ in rows:
+        for m in plan_mounts(compile_design(d, resolution=64)):
+            joints += 1
+            per_joint["fits" if m.fits else m.reasons[0].code] += 1
+    print(
+        f"\nPer joint ({joints} joints): "
+        + ", ".join(f"{k} {v / joints:.0%}" for k, v in per_joint.most_common())
+    )
+
+
+def sensitivity(rows: list) -> None:
+    """Design pass rate of the fit check alone under other thresholds."""
+    print("\n## Fit-check thresholds (design pass rate of the fit check alone)\n")
+    print("| min_enclosed | min_backing | max_clash | passes |")
+    print("|---:|---:|---:|---:|")
+    compiled = [compile_design(d, resolution=64) for d, _ in rows]
+    for enc, back, clash in ((0.5, 0.5, 0.0), (0.3, 0.3, 0.05), (0.2, 0.2, 0.25), (0.0, 0.0, 1.0)):
+        cfg = FitConfig(min_enclosed=enc, min_backing=back, max_clash=clash)
+        ok = sum(all(m.fits for m in plan_mounts(cd, config=cfg)) for cd in compiled)
+        tag = " (default)" if cfg == FitConfig() else ""
+        print(f"| {enc} | {back} | {clash}{tag} | {ok / len(compiled):.1%} |")
+
+
+def timing(n: int, seed: int, kits: list) -> None:
+    """Seconds per kit over ``n`` fit-passing designs (reusing the kits built above)."""
+    kits = list(kits)
+    if len(kits) < n:
+        # Continue the stream past the rejection sample until enough designs pass the fit.
+        skip = {k.design.to_json() for k in kits}
+        for d in sample_designs(100 * n, seed=seed + 1, accept=_valid):
+            if d.to_json() in skip or not all(m.fits for m in plan_mounts(compile_design(d, resolution=64))):
+                continue
+            kits.append(build_kit(d, config=PRESETS["print"]))
+            if len(kits) >= n:
+                break
+    totals = np.array([sum(k.timings_s.values()) for k in kits])
+    share = {s: sum(k.timings_s.get(s, 0.0) for k in kits) / totals.sum() for s in STAGES}
+    joints = np.array([len(k.mounts) for k in kits])
+    print(
+        f"\n## Seconds per kit, print preset (pitch {PRESETS['print'].pitch_m * 1000:g} mm), {len(kits)} designs "
+        f"that pass the fit check ({joints.min()}-{joints.max()} joints, mean {joints.mean():.1f}); "
+        f"{sum(not k.rejected for k in kits)} built, {sum(k.rejected for k in kits)} rejected at sweep/carve\n"
+    )
+    print("| p50 s | p95 s | mean s | " + " | ".join(f"{s} share" for s in STAGES) + " |")
+    print("|---:|---:|---:|" + "---:|" * len(STAGES))
+    print(
+        f"| {np.percentile(totals, 50):.2f} | {np.percentile(totals, 95):.2f} | {totals.mean():.2f} | "
+        + " | ".join(f"{share[s]:.1%}" for s in STAGES)
+        + " |"
+    )
+    per_joint = totals / np.maximum(joints, 1)
+    print(
+        f"\nSeconds per joint: p50 {np.percentile(per_joint, 50):.2f}, p95 {np.percentile(per_joint, 95):.2f}"
+    )
+
+
+def pitch_study(kits: list, n: int) -> None:
+    """Time and surface change of the same kits at other pitches (against 1 mm)."""
+    small = sorted((k for k in kits if not k.rejected), key=lambda k: len(k.mounts))[:n]
+    print(f"\n## Lattice pitch study ({len(small)} built designs, against 1 mm)\n")
+    print("| pitch mm | mean s per kit | sweep s | volume change vs 1 mm | mean surface distance mm |")
+    print("|---:|---:|---:|---:|---:|")
+    ref = {}
+    for pitch in (1.0, 1.5, 2.0, 3.0):
+        cfg = dataclasses.replace(PRESETS["print"], pitch_m=pitch / 1000, validate_mujoco=False)
+        secs, sweep, dv, dist = [], [], [], []
+        for k in small:
+            t0 = time.perf_counter()
+            kit = build_kit(k.design, config=cfg)
+            secs.append(time.perf_counter() - t0)
+            sweep.append(kit.timings_s.get("sweep", 0.0))
+            if pitch == 1.0:
+                ref[k.design.to_json()] = kit
+                continue
+            r = ref[k.design.to_json()]
+            for name, p in kit.parts.items():
+                if name not in r.parts:
+                    continue
+                q = r.parts[name]
+                dv.append(abs(p.volume_m3 - q.volume_m3) / q.volume_m3)
+                # Mean distance from this surface to the 1 mm one (dense samples, nearest point).
+                a = trimesh.sample.sample_surface(p.carved, 4000, seed=0)[0]
+                b = trimesh.sample.sample_surface(q.carved, 40000, seed=0)[0]
+                dist.append(float(np.mean(cKDTree(b).query(a)[0])) * 1000)
+        dvs = f"{np.mean(dv):.2%}" if dv else "-"
+        ds = f"{np.mean(dist):.3f}" if dist else "-"
+        print(f"| {pitch:g} | {np.mean(secs):.2f} | {np.mean(sweep):.2f} | {dvs} | {ds} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--n-reject", type=int, default=200, help="valid designs for the rejection table")
+    ap.add_argument("--n-timing", type=int, default=20, help="fit-passing designs timed (≥ 20)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--pitch-study", action="store_true", help="also run the pitch study (slow)")
+    ap.add_argument("--pitch-designs", type=int, default=3)
+    args = ap.parse_args()
+    print(f"# bench_kit on {platform.processor() or platform.machine()}, seed {args.seed}")
+    print(f"Config (print preset): {PRESETS['print'].to_dict()}")
+    t0 = time.perf_counter()
+    rows, kits = rejection(args.n_reject, args.seed)
+    _print_rejection(rows, kits)
+    sensitivity(rows)
+    timing(args.n_timing, args.seed, kits)
+    if args.pitch_study:
+        pitch_study(kits, args.pitch_designs)
+    print(f"\n(total {time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Kits of sampled designs at the print preset (slow: seconds per kit)."""
+
+import io
+
+import manifold3d as m3
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from backend.compiler import compile_design
+from backend.design import sample_designs
+from backend.fabrication import build_kit, plan_mounts
+
+KNOWN = {
+    "invalid_design",
+    "servo_not_enclosed",
+    "frame_not_backed",
+    "hinge_frame_not_backed",
+    "hardware_clash",
+    "joint_locked",
+    "part_split",
+}
+
+
+def _fit_passing(n, seed):
+    out = []
+    for d in sample_designs(40 * n, seed=seed, accept=lambda d: compile_design(d, resolution=64).valid):
+        if all(m.fits for m in plan_mounts(compile_design(d, resolution=64))):
+            out.append(d)
+            if len(out) == n:
+                return out
+    return out
+
+
+@pytest.mark.slow
+def test_sampled_kits_are_printable_and_simulate(tmp_path):
+    designs = _fit_passing(4, seed=3)
+    assert len(designs) == 4
+    built = 0
+    for i, d in enumerate(designs):
+        kit = build_kit(d)
+        assert {r.code for r in kit.reasons} <= KNOWN
+        if kit.rejected:
+            assert all(r.message for r in kit.reasons)
+            continue
+        built += 1
+        for name in kit.parts:
+            stl = trimesh.load(io.BytesIO(kit.files[f"parts/{name}.stl"]), file_type="stl")
+            assert stl.is_watertight and stl.volume > 0, name
+        for m in kit.mounts:
+            sw = kit.sweeps[m.name]
+            parent = m3.Manifold(
+                m3.Mesh(
+                    vert_properties=np.asarray(kit.parts[m.parent].carved.vertices, np.float32),
+                    tri_verts=np.asarray(kit.parts[m.parent].carved.faces, np.uint32),
+                )
+            )
+            child = m3.Manifold(
+                m3.Mesh(
+                    vert_properties=np.asarray(kit.parts[m.child].carved.vertices, np.float32),
+                    tri_verts=np.asarray(kit.parts[m.child].carved.faces, np.uint32),
+                )
+            )
+            for a in np.linspace(sw.lower_rad, sw.upper_rad, 9):
+                moved = child.transform(kit.joint_transform(m.name, a)[:3].tolist())
+                assert (parent ^ moved).volume() < 1e-9, (m.name, a)
+        root = tmp_path / f"k{i}"
+        for name, data in kit.files.items():
+            (root / name).parent.mkdir(parents=True, exist_ok=True)
+            (root / name).write_bytes(data)
+        urdf = mujoco.MjModel.from_xml_path(str(root / "robot.urdf"))
+        assert urdf.njnt == len(kit.mounts)
+        model = mujoco.MjModel.from_xml_path(str(root / "robot.xml"))
+        data = mujoco.MjData(model)
+        mujoco.mj_step(model, data, nstep=500)
+        assert np.all(np.isfinite(data.qpos))
+    assert built >= 1
