@@ -133,9 +133,10 @@ class ServiceConfig:
     """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
     kit_cache_size: int = 8
     """Kits kept in memory (each holds its meshes and zip bytes)."""
-    prefetch_batch: int = 4
-    """Genomes decoded per batch by the background prefetcher (small, so an interactive
-    decode waits for at most one batch)."""
+    prefetch_batch: int = 8
+    """Genomes decoded per batch by the background prefetcher: batching amortises the
+    per-token cost (8 genomes take about 2.5x one, measured), while an interactive decode
+    waits for at most one batch."""
     torch_threads: int = 1
     """torch intra-op threads for decoding. One is much faster than two for batch-1
     decoding on a 2-core machine that also compiles, meshes and serves (measured,

@@ -14,7 +14,7 @@ def barcode_rows(z: np.ndarray) -> np.ndarray:
     return np.stack([np.maximum(z, 0.0), np.maximum(-z, 0.0)])
 
 
-def barcode_figure(z: np.ndarray, *, title: str = "genome"):
+def barcode_figure(z: np.ndarray):
     """A plotly heatmap of :func:`barcode_rows`, white (0) to near-black at ``max |z|``.
 
     The colour scale is fixed at [0, 0.5] (a unit vector's entries are rarely larger)
@@ -38,11 +38,15 @@ def barcode_figure(z: np.ndarray, *, title: str = "genome"):
         )
     )
     fig.update_layout(
-        title={"text": title, "font": {"size": 12}, "x": 0.02, "y": 0.95},
-        margin={"l": 18, "r": 6, "t": 22, "b": 18},
-        height=110,
-        xaxis={"showgrid": False, "zeroline": False, "tickfont": {"size": 8}, "dtick": 4},
-        yaxis={"showgrid": False, "zeroline": False, "tickfont": {"size": 10}, "autorange": "reversed"},
+        margin={"l": 22, "r": 4, "t": 4, "b": 20},
+        xaxis={"showgrid": False, "zeroline": False, "tickfont": {"size": 9}, "dtick": 4, "fixedrange": True},
+        yaxis={
+            "showgrid": False,
+            "zeroline": False,
+            "tickfont": {"size": 12},
+            "autorange": "reversed",
+            "fixedrange": True,
+        },
         plot_bgcolor="#ffffff",
         paper_bgcolor="#ffffff",
     )

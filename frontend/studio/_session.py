@@ -65,7 +65,7 @@ class StudioSession:
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
         self._build_gui()
         client.camera.fov = float(np.deg2rad(45.0))
-        client.camera.position = (0.36, -0.36, 0.28)
+        client.camera.position = (0.5, -0.5, 0.38)
         client.camera.look_at = (0.0, 0.0, 0.0)
         if self.explorer is not None:
             self.worker.submit(self.refresh_genome)
@@ -134,7 +134,12 @@ class StudioSession:
             self.back_button = gui.add_button("Back", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
             self.back_button.on_click(self._on_back)
         with gui.add_folder("Genome"):
-            self.barcode = gui.add_plotly(barcode_figure(np.zeros(32)), aspect=3.2, visible=has)
+            self.barcode_label = gui.add_markdown(
+                "Double barcode of the genome on show: upper row the positive part of each of the "
+                "32 dimensions, lower row the negative part; darker is larger.",
+                visible=has,
+            )
+            self.barcode = gui.add_plotly(barcode_figure(np.zeros(32)), aspect=4.0, visible=has)
             self.genome_text = gui.add_text("Genome (JSON)", "", multiline=True)
             self.use_genome = gui.add_button("Use genome from text", disabled=not has)
             self.use_genome.on_click(self._on_use_genome)
@@ -318,7 +323,7 @@ class StudioSession:
             self.params.content = design_parameters_md(design)
             self.genome_text.value = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
             if z is not None:
-                self.barcode.figure = barcode_figure(z, title="genome on show (+ upper, − lower)")
+                self.barcode.figure = barcode_figure(z)
             self._draw_overlays()
             self.kit.design_changed(design)
         t4 = time.perf_counter()

@@ -18,3 +18,18 @@ def bare_service() -> DesignService:
 @pytest.fixture(scope="session")
 def client(bare_service) -> TestClient:
     return TestClient(create_app(bare_service))
+
+
+@pytest.fixture(scope="session")
+def genome_service() -> DesignService:
+    """With an untrained ``tiny`` genome model (deterministic weights), no kit builder."""
+    from tests.api.tiny_model import tiny_genome_model
+
+    return DesignService(
+        ServiceConfig(resolution=64), genome=tiny_genome_model(), genome_detail="tiny test model"
+    )
+
+
+@pytest.fixture(scope="session")
+def genome_client(genome_service) -> TestClient:
+    return TestClient(create_app(genome_service))

@@ -2,55 +2,180 @@
 
 from __future__ import annotations
 
+import io
+import json
+import tempfile
+import zipfile
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from backend.api import DesignService, ServiceConfig, load_build_kit
+from backend.design import Design
 from frontend.studio import Studio, StudioConfig
 from tests.frontend.conftest import wait_until
 
 pytestmark = pytest.mark.browser
 
 
+@pytest.fixture(scope="module")
+def genome_service():
+    import torch
+
+    from tests.api.tiny_model import tiny_genome_model
+
+    torch.set_num_threads(1)
+    build_kit, _ = load_build_kit()
+    return DesignService(
+        ServiceConfig(resolution=64),
+        genome=tiny_genome_model(),
+        genome_detail="Test genome model: tiny profile, random weights.",
+        build_kit=build_kit,
+    )
+
+
 @pytest.fixture
-def studio():
-    s = Studio(StudioConfig(port=0, seed=3))
+def bare_studio():
+    s = Studio(StudioConfig(port=0, seed=3), service=DesignService(ServiceConfig(resolution=64)))
     yield s
     s.stop()
 
 
-def _open(page, studio: Studio):
+@pytest.fixture
+def genome_studio(genome_service):
+    s = Studio(StudioConfig(port=0, seed=1), service=genome_service)
+    yield s
+    s.stop()
+
+
+def _open(page, studio: Studio, *, admitted: bool = True):
     page.goto(f"http://127.0.0.1:{studio.port}/")
     page.wait_for_selector("canvas", timeout=30_000)
+    if not admitted:
+        return None
     wait_until(lambda: len(studio.sessions) == 1, what="the tab's session")
     session = next(iter(studio.sessions.values()))
-    wait_until(lambda: session.updates >= 1, what="the first body")
+    wait_until(lambda: session.updates >= 1, timeout_s=60, what="the first body")
+    page.wait_for_timeout(1500)  # let the renderer draw it
     return session
 
 
-def _canvas_png(page) -> np.ndarray:
-    from io import BytesIO
-
+def _canvas(page) -> np.ndarray:
     from PIL import Image
 
     png = page.locator("canvas").first.screenshot()
-    return np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=np.int16)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
 
 
-def test_next_sample_shows_a_new_body(page, studio):
-    session = _open(page, studio)
+def _changed_share(a: np.ndarray, b: np.ndarray) -> float:
+    return float((np.abs(a - b).max(axis=2) > 30).mean())
+
+
+def _by_label(page, label: str):
+    """The element a viser label names (its ``for`` points at it)."""
+    sid = page.locator("label", has_text=label).first.get_attribute("for")
+    return page.locator(f"[id='{sid}']")
+
+
+def _slider_thumb(page, label: str):
+    return _by_label(page, label).locator("[role=slider]")
+
+
+def test_next_sample_shows_a_new_body(page, bare_studio):
+    session = _open(page, bare_studio)
     first = session.design
     assert session.body.part_names[0] == "root"
-    assert len(session.body.part_names) == 1 + first.n_joints
-    page.wait_for_timeout(1500)  # let the renderer draw the first body
-    before = _canvas_png(page)
+    assert "No genome model" in page.content()
+    before = _canvas(page)
     page.get_by_role("button", name="Next sample").click()
     wait_until(lambda: session.updates >= 2, what="the next body")
+    assert session.design != first
+    assert len(session.body.part_names) == 1 + session.design.n_joints
     page.get_by_role("tab", name="Inspect").click()
     page.get_by_text(f"joints {session.design.n_joints}").first.wait_for(timeout=10_000)
     page.get_by_role("tab", name="Explore").click()
     page.wait_for_timeout(1500)
-    after = _canvas_png(page)
-    assert session.design != first
-    # The drawing changed: a visible share of the canvas' pixels differs.
-    changed = np.abs(after - before).max(axis=2) > 30
-    assert changed.mean() > 0.005
+    assert _changed_share(before, _canvas(page)) > 0.005
+
+
+def test_moving_the_slerp_slider_changes_the_body(page, genome_studio, tmp_path):
+    session = _open(page, genome_studio)
+    ex, svc = session.explorer, genome_studio.service
+    a, b = ex.corner("A"), ex.corner("B")
+    np.testing.assert_allclose(session.z, a, atol=1e-12)
+    assert svc.decode(b) != session.design, "seed 1 gives corners that decode alike"
+    before_design, before_png = session.design, _canvas(page)
+    page.screenshot(path=str(tmp_path / "before.png"))
+    thumb = _slider_thumb(page, "t (A→B)")
+    thumb.focus()
+    for _ in range(3):
+        thumb.press("ArrowRight")  # a person nudging the slider, three steps
+    thumb.press("End")  # then all the way to B
+    wait_until(lambda: ex.state.t == 1.0, what="the slider to reach t = 1")
+    wait_until(lambda: session.source.endswith("t = 1.00"), timeout_s=60, what="the body at t = 1")
+    np.testing.assert_allclose(session.z, b, atol=1e-12)
+    assert session.design == svc.decode(b) and session.design != before_design
+    page.wait_for_timeout(1500)
+    page.screenshot(path=str(tmp_path / "after.png"))
+    assert _changed_share(before_png, _canvas(page)) > 0.005
+    # The genome panel follows: the copyable text is the genome on show.
+    text = page.locator("textarea").first.input_value()  # the only multiline field
+    np.testing.assert_allclose(json.loads(text)["z"], b, atol=1e-9)
+
+
+def test_download_kit_and_design(page, genome_studio):
+    session = _open(page, genome_studio)
+    page.get_by_role("combobox", name="Gallery").click()
+    page.get_by_role("option", name="a1-0").first.click()
+    page.get_by_role("button", name="Open gallery design").click()
+    wait_until(lambda: session.source.startswith("Gallery design a1-0"), timeout_s=60, what="a1-0")
+    design = session.design
+    page.get_by_role("tab", name="Kit").click()
+    with page.expect_download(timeout=180_000) as dl:
+        page.get_by_role("button", name="Download kit (.zip)").click()
+    data = Path(dl.value.path()).read_bytes()
+    assert dl.value.suggested_filename == "kit.zip"
+    kit = genome_studio.service.kit(design)
+    assert data == kit.to_zip_bytes()  # the same bytes as `morpho kit`
+    with zipfile.ZipFile(io.BytesIO(data)) as zf:
+        assert zf.testzip() is None
+        names = set(zf.namelist())
+        assert {"robot.urdf", "robot.xml", "bom.csv", "parts/root.stl", "design.json"} <= names
+        assert Design.from_json(zf.read("design.json")) == design
+        with tempfile.TemporaryDirectory() as d:
+            zf.extractall(d)
+            import mujoco
+
+            m = mujoco.MjModel.from_xml_path(str(Path(d) / "robot.xml"))
+            assert m.njnt >= design.n_joints
+    page.get_by_text("Kit ready").first.wait_for(timeout=10_000)
+    page.get_by_text("Total").first.wait_for(timeout=10_000)  # the BOM table
+    with page.expect_download(timeout=30_000) as dl:
+        page.get_by_role("button", name="Download design (.json)").click()
+    assert Design.from_json(Path(dl.value.path()).read_bytes()) == design
+
+
+def test_the_studio_asks_for_its_token(page):
+    s = Studio(StudioConfig(port=0, token="open-sesame"), service=DesignService(ServiceConfig(resolution=64)))
+    try:
+        _open(page, s, admitted=False)
+        page.get_by_text("this studio needs its access token").wait_for(timeout=30_000)
+        assert s.sessions == {}
+        field = page.locator(
+            "xpath=//label[normalize-space()='Access token']/../../following-sibling::div[1]//input"
+        )
+        field.fill("guess")
+        page.wait_for_timeout(300)  # the value syncs to the server as it is typed
+        page.get_by_role("button", name="Enter").click()
+        page.get_by_text("Wrong token").wait_for(timeout=10_000)
+        assert s.sessions == {}
+        field.fill("open-sesame")
+        page.wait_for_timeout(300)
+        page.get_by_role("button", name="Enter").click()
+        wait_until(lambda: len(s.sessions) == 1, what="admission")
+        session = next(iter(s.sessions.values()))
+        wait_until(lambda: session.updates >= 1, what="the first body")
+        page.get_by_role("button", name="Next sample").wait_for(timeout=10_000)
+    finally:
+        s.stop()
