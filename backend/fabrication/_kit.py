@@ -245,7 +245,9 @@ def build_kit(
             reasons.append(
                 FabReason(
                     "part_split",
-                    f"part {name} comes out in {pieces} pieces after carving",
+                    f"part {name} comes out in {pieces} pieces after carving"
+                    if pieces
+                    else f"part {name} is carved away entirely",
                     name if name != "root" else "",
                 )
             )

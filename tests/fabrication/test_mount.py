@@ -79,3 +79,42 @@ def test_thresholds_decide_the_verdict():
     strict = plan_mounts(cd, config=FitConfig(min_enclosed=1.0, min_backing=1.0))
     assert all(m.fits for m in lax)
     assert not any(m.fits for m in strict)
+
+
+def test_a_fat_fifteen_joint_hand_fits_like_the_papers_robots():
+    # The paper's built robots had 9-15 joints: five appendages of three 4.5 cm segments
+    # with 3.5 cm sections, on 3 cm spokes, all fit (and all radially: every parent is long
+    # enough to back a base frame behind its servo).
+    from backend.design import Design, Hub, Spoke
+
+    az = np.linspace(-np.pi, np.pi, 6)[:-1] + 0.3
+    spokes = tuple(
+        Spoke(
+            azimuth_rad=float(a),
+            activation=1.0,
+            elevation=0.3,
+            radius_m=0.03,
+            length_m=0.08,
+            web_radius=1.0,
+            web_reach=0.7,
+        )
+        for a in az
+    )
+    arms = tuple(
+        tuple(
+            segment(
+                length_m=0.045, width_m=0.035, depth_m=0.035, hinge_axis="lateral" if k % 2 == 0 else "normal"
+            )
+            for k in range(3)
+        )
+        for _ in range(5)
+    )
+    d = Design(
+        hub=Hub(aspect=1.0, ring_fraction=0.5, radius_m=0.05, infill=4.0), spokes=spokes, appendages=arms
+    )
+    cd = compile_design(d, resolution=64)
+    assert cd.valid
+    mounts = plan_mounts(cd)
+    assert len(mounts) == 15
+    assert all(m.fits for m in mounts), [r.message for m in mounts for r in m.reasons]
+    assert {m.mount for m in mounts} == {"radial"}
