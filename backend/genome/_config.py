@@ -7,7 +7,8 @@ Two profiles (SPEC §6):
   wide, 8 heads, FF 1536; batch 400, 50 epochs, lr 1e-3, 10 % warm-up).
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
-  visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 160, 4 heads.
+  visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
+  FF 512; batch 32, 1,800 steps (what ~80 minutes on two shared cores allow).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -65,13 +66,13 @@ class EncoderConfig:
 class DecoderConfig:
     """Pre-norm transformer decoder conditioned on 8 memory vectors from z."""
 
-    width: int = 160
+    width: int = 128
     """Model width d."""
     layers: int = 3
     """Decoder layers."""
     heads: int = 4
     """Attention heads (width must divide by it)."""
-    ff: int = 640
+    ff: int = 512
     """Hidden width of the GELU feed-forward."""
     memory: int = 8
     """Memory vectors made from z by one linear layer."""
@@ -83,9 +84,9 @@ class DecoderConfig:
 class TrainConfig:
     """Optimisation, loss and logging."""
 
-    batch: int = 48
+    batch: int = 32
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 3600
+    steps: int = 1800
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""

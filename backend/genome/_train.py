@@ -44,6 +44,7 @@ METRIC_FIELDS = (
     "grad_norm",
     "samples_per_s",
     "train_seconds",
+    "skipped",
 )
 
 
@@ -159,12 +160,13 @@ def train(
     net = GenomeNet(cfg)
     opt = torch.optim.AdamW(net.parameters(), lr=tc.lr, weight_decay=tc.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, tc.steps, tc.warmup_frac))
-    step, train_s, samples = 0, 0.0, 0
+    step, train_s, samples, skipped = 0, 0.0, 0, 0
     if ck is not None:
         net.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["scheduler"])
         step, train_s, samples = int(ck["step"]), float(ck["train_seconds"]), int(ck["samples"])
+        skipped = int(ck.get("skipped", 0))
         torch.set_rng_state(ck["torch_rng"])
     _truncate_metrics(csv_path, step)
 
@@ -182,6 +184,7 @@ def train(
                 "torch_rng": torch.get_rng_state(),
                 "train_seconds": train_s,
                 "samples": samples,
+                "skipped": skipped,
             },
             ck_path,
         )
@@ -213,7 +216,13 @@ def train(
                 opt.zero_grad(set_to_none=True)
                 parts.total.backward()
                 gnorm = float(torch.nn.utils.clip_grad_norm_(net.parameters(), tc.grad_clip))
-                opt.step()
+                # A non-finite gradient (seen sporadically, not reproducibly, under CPU bf16
+                # autocast) would turn every weight into NaN: skip that update, as loss
+                # scalers do, and count it. The schedule still advances one step.
+                if math.isfinite(gnorm) and math.isfinite(float(parts.total.detach())):
+                    opt.step()
+                else:
+                    skipped += 1
                 sched.step()
                 dt = time.perf_counter() - t0
                 step += 1
@@ -235,13 +244,16 @@ def train(
                             "grad_norm": round(gnorm, 4),
                             "samples_per_s": round(window_n / max(window_t, 1e-9), 2),
                             "train_seconds": round(train_s, 1),
+                            "skipped": skipped,
                         }
                     )
                     fh.flush()
                     window_t, window_n = 0.0, 0
                 if bar:
                     bar.update(1)
-                    bar.set_postfix(loss=f"{float(parts.total.detach()):.3f}", acc=f"{parts.token_accuracy:.3f}")
+                    bar.set_postfix(
+                        loss=f"{float(parts.total.detach()):.3f}", acc=f"{parts.token_accuracy:.3f}"
+                    )
                 if time.monotonic() - last_ck > tc.checkpoint_every_s:
                     save()
                     last_ck = time.monotonic()

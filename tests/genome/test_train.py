@@ -56,7 +56,7 @@ def test_metrics_logged_after_the_checkpoint_are_dropped_on_resume(tiny_data, tm
     train(cfg, tmp_path / "r", data_root=tiny_data, progress=False, max_steps=3)
     # Simulate a kill after logging step 4 but before its checkpoint: a stray row.
     with (tmp_path / "r" / "metrics.csv").open("a") as fh:
-        fh.write("4,0.5,0.1,9,9,9,0,0,0,0,0\n")
+        fh.write("4,0.5,0.1,9,9,9,0,0,0,0,0,0\n")
     train(cfg, tmp_path / "r", data_root=tiny_data, progress=False, resume=True)
     steps = [int(r["step"]) for r in _rows(tmp_path / "r" / "metrics.csv")]
     assert steps == list(range(1, cfg.train.steps + 1))
