@@ -10,6 +10,9 @@
    that pass the fit check (so that every stage runs), with the share of each stage.
 3. Pitch (``--pitch-study``): kit time and surface change against a 1 mm lattice for a few
    small designs, the measurement behind the default 1.5 mm pitch.
+4. Slicer (``--slicer``, needs ``prusa-slicer`` on PATH, Debian package ``prusa-slicer``):
+   PLA grams of the kits' STLs as PrusaSlicer's default profile prints them, against the
+   kit's shell-plus-infill model (the calibration of ``PLA_SHELL_M``).
 
 Run: ``make bench-kit`` (or ``python benchmarks/bench_kit.py --n-reject 200 --n-timing 20``).
 """
@@ -63,7 +66,8 @@ def _print_rejection(rows: list, kits: list) -> None:
     print("|---|---:|---:|---:|---:|")
     for code in sorted(set(any_code) | set(first) - {"accepted"}, key=lambda c: -any_code[c]):
         print(
-            f"| {code} | {any_code[code]} | {any_code[code] / n:.1%} | {first[code]} | {first[code] / n:.1%} |"
+            f"| {code} | {any_code[code]} | {any_code[code] / n:.1%} | {first[code]} "
+            f"| {first[code] / n:.1%} |"
         )
     rejected = n - first["accepted"]
     print(f"| **rejected (any reason)** | {rejected} | {rejected / n:.1%} | | |")
@@ -118,9 +122,11 @@ def timing(n: int, seed: int, kits: list) -> None:
     share = {s: sum(k.timings_s.get(s, 0.0) for k in kits) / totals.sum() for s in STAGES}
     joints = np.array([len(k.mounts) for k in kits])
     print(
-        f"\n## Seconds per kit, print preset (pitch {PRESETS['print'].pitch_m * 1000:g} mm), {len(kits)} designs "
+        f"\n## Seconds per kit, print preset (pitch {PRESETS['print'].pitch_m * 1000:g} mm), "
+        f"{len(kits)} designs "
         f"that pass the fit check ({joints.min()}-{joints.max()} joints, mean {joints.mean():.1f}); "
-        f"{sum(not k.rejected for k in kits)} built, {sum(k.rejected for k in kits)} rejected at sweep/carve\n"
+        f"{sum(not k.rejected for k in kits)} built, "
+        f"{sum(k.rejected for k in kits)} rejected at sweep/carve\n"
     )
     print("| p50 s | p95 s | mean s | " + " | ".join(f"{s} share" for s in STAGES) + " |")
     print("|---:|---:|---:|" + "---:|" * len(STAGES))
@@ -168,6 +174,57 @@ def pitch_study(kits: list, n: int) -> None:
         print(f"| {pitch:g} | {np.mean(secs):.2f} | {np.mean(sweep):.2f} | {dvs} | {ds} |")
 
 
+def slicer_check(kits: list, n_parts: int) -> None:
+    """PrusaSlicer's filament grams against the kit's PLA grams, part by part."""
+    import re
+    import shutil
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    exe = shutil.which("prusa-slicer")
+    if exe is None:
+        print("\n(slicer check skipped: prusa-slicer is not on PATH)")
+        return
+    print(f"\n## PLA grams: PrusaSlicer default profile vs the kit's model ({n_parts} parts)\n")
+    print("| part | volume cm³ | slicer g | kit g | kit / slicer | solid x 0.6 / slicer |")
+    print("|---|---:|---:|---:|---:|---:|")
+    done, ratios, naive = 0, [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in (k for k in kits if not k.rejected):
+            for name, part in k.parts.items():
+                if done >= n_parts:
+                    break
+                stl, gcode = Path(tmp) / f"{done}.stl", Path(tmp) / f"{done}.gcode"
+                stl.write_bytes(k.files[f"parts/{name}.stl"])
+                args = [exe, "--export-gcode", "--filament-diameter", "1.75", "--filament-density", "1.24"]
+                run = subprocess.run(
+                    [*args, "--output", str(gcode), str(stl)], capture_output=True, timeout=600
+                )
+                m = (
+                    re.search(r"total filament used \[g\] = ([\d.]+)", gcode.read_text())
+                    if gcode.exists()
+                    else None
+                )
+                if run.returncode or m is None:
+                    continue
+                g = float(m.group(1))
+                solid = 1.24 * part.volume_m3 * 1e6
+                ratios.append(part.pla_g / g)
+                naive.append(0.6 * solid / g)
+                print(
+                    f"| {name} | {part.volume_m3 * 1e6:.1f} | {g:.1f} | {part.pla_g:.1f} "
+                    f"| {ratios[-1]:.2f} | "
+                    f"{naive[-1]:.2f} |"
+                )
+                done += 1
+    if ratios:
+        print(
+            f"\nkit/slicer: mean {np.mean(ratios):.2f}, range {min(ratios):.2f}-{max(ratios):.2f}; "
+            f"a constant 60 % share: mean {np.mean(naive):.2f}, range {min(naive):.2f}-{max(naive):.2f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n-reject", type=int, default=200, help="valid designs for the rejection table")
@@ -175,6 +232,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pitch-study", action="store_true", help="also run the pitch study (slow)")
     ap.add_argument("--pitch-designs", type=int, default=3)
+    ap.add_argument("--slicer", action="store_true", help="also compare PLA grams with prusa-slicer")
+    ap.add_argument("--slicer-parts", type=int, default=12)
     args = ap.parse_args()
     print(f"# bench_kit on {platform.processor() or platform.machine()}, seed {args.seed}")
     print(f"Config (print preset): {PRESETS['print'].to_dict()}")
@@ -185,6 +244,8 @@ def main() -> None:
     timing(args.n_timing, args.seed, kits)
     if args.pitch_study:
         pitch_study(kits, args.pitch_designs)
+    if args.slicer:
+        slicer_check(kits, args.slicer_parts)
     print(f"\n(total {time.perf_counter() - t0:.0f} s)")
 
 

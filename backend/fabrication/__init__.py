@@ -11,8 +11,8 @@ from backend.fabrication._bom import PRICES_USD as PRICES_USD
 from backend.fabrication._bom import Bom as Bom
 from backend.fabrication._bom import BomRow as BomRow
 from backend.fabrication._bom import bill_of_materials as bill_of_materials
-from backend.fabrication._hardware import PLA_EFFECTIVE_DENSITY_KG_M3 as PLA_EFFECTIVE_DENSITY_KG_M3
 from backend.fabrication._hardware import Box as Box
+from backend.fabrication._hardware import printed_mass_kg as printed_mass_kg
 from backend.fabrication._kit import KIT_FORMAT as KIT_FORMAT
 from backend.fabrication._kit import PRESETS as PRESETS
 from backend.fabrication._kit import Kit as Kit

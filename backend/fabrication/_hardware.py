@@ -83,11 +83,23 @@ CABLE_CHANNEL_D_M = 5.0 * MM
 # --- Print -----------------------------------------------------------------------------
 PLA_DENSITY_KG_M3 = 1240.0
 """Solid PLA."""
-PLA_INFILL_SHARE = 0.6
-"""Printed mass over solid mass: walls, top/bottom layers and 20 % gyroid infill of
-parts this size come to about 60 % of the solid (a slicer's estimate for such parts)."""
-PLA_EFFECTIVE_DENSITY_KG_M3 = PLA_DENSITY_KG_M3 * PLA_INFILL_SHARE
-"""744 kg/m³: the density of printed parts used for mass and PLA grams."""
+PLA_INFILL = 0.2
+"""Infill share of the slicer profile the masses assume (PrusaSlicer's default 20 %)."""
+PLA_SHELL_M = 1.36 * MM
+"""Effective solid shell (perimeters plus top and bottom layers) of that profile, fitted
+to PrusaSlicer 2.5's G-code ("total filament used [g]", 0.3 mm layers, 20 % infill) on
+eight kit parts of 6-580 cm³: the model below is within 13 % of the slicer on each part,
+a constant 60 % share was off by up to 85 % (see ``docs/fabrication.md``)."""
+
+
+def printed_mass_kg(volume_m3: float, area_m2: float) -> float:
+    """Printed PLA mass of a part: a solid shell of :data:`PLA_SHELL_M` over its surface and
+    :data:`PLA_INFILL` of the rest, never more than the solid part:
+    ``ρ · min(V, f V + (1 − f) A t)``."""
+    v = max(volume_m3, 0.0)
+    return PLA_DENSITY_KG_M3 * min(v, PLA_INFILL * v + (1.0 - PLA_INFILL) * area_m2 * PLA_SHELL_M)
+
+
 KNUCKLE_GAP_M = 1.0 * MM
 """Gap left between a parent and a child where the joint's knuckle is split."""
 

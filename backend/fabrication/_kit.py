@@ -39,8 +39,9 @@ from backend.fabrication._carve import (
 )
 from backend.fabrication._hardware import (
     MM,
-    PLA_EFFECTIVE_DENSITY_KG_M3,
-    PLA_INFILL_SHARE,
+    PLA_DENSITY_KG_M3,
+    PLA_INFILL,
+    PLA_SHELL_M,
     Box,
 )
 from backend.fabrication._mass import (
@@ -108,6 +109,7 @@ class PartResult:
             "name": self.name,
             "stl": f"parts/{self.name}.stl",
             "volume_cm3": round(self.volume_m3 * 1e6, 3),
+            "area_cm2": round(float(self.carved.area) * 1e4, 2) if len(self.carved.faces) else 0.0,
             "pla_g": round(self.pla_g, 2),
             "link_mass_kg": round(self.link_mass.mass_kg, 6),
             "link_com_m": np.round(self.link_mass.com_m, 6).tolist(),
@@ -353,8 +355,12 @@ def _kit_json(kit: Kit) -> bytes:
         "reasons": [r.to_dict() for r in kit.reasons],
         "config": kit.config.to_dict(),
         "units": {"stl": "mm", "urdf": "m", "mjcf": "m", "angles": "rad"},
-        "pla_effective_density_kg_m3": PLA_EFFECTIVE_DENSITY_KG_M3,
-        "pla_infill_share": PLA_INFILL_SHARE,
+        "pla_model": {
+            "density_kg_m3": PLA_DENSITY_KG_M3,
+            "infill": PLA_INFILL,
+            "shell_m": PLA_SHELL_M,
+            "printed_mass": "density * min(V, infill * V + (1 - infill) * area * shell)",
+        },
         "topology": list(kit.design.topology),
         "joints": [
             {
@@ -402,9 +408,9 @@ def _readme(kit: Kit) -> str:
         "",
         "## Printing",
         "",
-        f"PLA, 0.4 mm nozzle, 3 walls, 20 % infill (masses assume {PLA_INFILL_SHARE:.0%} of solid "
-        "PLA density). Print the cavities without supports where possible; every cavity has 0.3 mm "
-        "of clearance.",
+        f"PLA, 0.4 mm nozzle, 0.3 mm layers, {PLA_INFILL:.0%} infill (the PLA grams assume a slicer's "
+        f"default profile: a {PLA_SHELL_M * 1000:.2f} mm solid shell plus {PLA_INFILL:.0%} infill). "
+        "Every cavity has 0.3 mm of clearance; print the parts with supports for the cavities.",
         "",
         "## Assembly",
         "",

@@ -3,8 +3,10 @@
 A link is one printed part with what is screwed to it: the parent of a joint carries
 that joint's servo (a uniform 18 g box), its frame (S102 or S101, a uniform box) and its
 six inserts; the child carries the H101 (a uniform box over its three plates) and its six
-inserts (point masses at the holes' mid-depth). PLA mass is the carved mesh's volume at
-:data:`~backend.fabrication._hardware.PLA_EFFECTIVE_DENSITY_KG_M3`.
+inserts (point masses at the holes' mid-depth). PLA mass is
+:func:`~backend.fabrication._hardware.printed_mass_kg` of the carved mesh (a solid shell
+plus infill, calibrated on a slicer), spread uniformly over the part's volume for its
+centre of mass and inertia (the shell puts a little more of it at the surface than that).
 """
 
 from __future__ import annotations
@@ -17,10 +19,10 @@ from backend.fabrication._hardware import (
     H101_MASS_KG,
     INSERT_HOLE_DEPTH_M,
     INSERT_MASS_KG,
-    PLA_EFFECTIVE_DENSITY_KG_M3,
     SERVO_MASS_KG,
     frame_mass_kg,
     insert_sites,
+    printed_mass_kg,
 )
 from backend.fabrication._mount import JointMount
 
@@ -57,9 +59,12 @@ def combine(items: list[MassProperties]) -> MassProperties:
     return MassProperties(float(m), com, inertia)
 
 
-def mesh_mass(mesh, density_kg_m3: float = PLA_EFFECTIVE_DENSITY_KG_M3) -> MassProperties:
-    """Mass properties of a closed ``trimesh.Trimesh`` (metres) of uniform density."""
+def mesh_mass(mesh, density_kg_m3: float | None = None) -> MassProperties:
+    """Mass properties of a closed ``trimesh.Trimesh`` (metres) of uniform density; by
+    default the part's printed density (:func:`printed_mass_kg` over its volume)."""
     m = mesh.copy()
+    if density_kg_m3 is None:
+        density_kg_m3 = printed_mass_kg(float(m.volume), float(m.area)) / float(m.volume)
     m.density = density_kg_m3
     return MassProperties(
         float(m.mass), np.asarray(m.center_mass, float), np.asarray(m.moment_inertia, float)

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 from conftest import COARSE, arm_design, segment
 
-from backend.fabrication import build_kit
+from backend.fabrication import build_kit, printed_mass_kg
 from backend.fabrication._hardware import (
     H101_MASS_KG,
     INSERT_MASS_KG,
@@ -58,7 +58,8 @@ def test_kit_has_every_file_and_watertight_stls_in_millimetres(two_joint_kit):
         assert len(_manifold(part.carved).decompose()) >= 1
         # Carving only removes material.
         assert part.volume_m3 < part.uncarved.volume
-        assert part.pla_g == pytest.approx(part.volume_m3 * 744.0 * 1000, rel=1e-6)
+        assert part.pla_g == pytest.approx(printed_mass_kg(part.volume_m3, part.carved.area) * 1000, rel=1e-6)
+        assert part.pla_g <= 1.24 * part.volume_m3 * 1e6 * (1 + 1e-9)
 
 
 def test_parts_do_not_intersect_anywhere_inside_their_limits(two_joint_kit):
