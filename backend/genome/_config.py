@@ -8,7 +8,7 @@ Two profiles (SPEC §6):
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
   visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
-  FF 512; batch 32, 1,800 steps (what ~80 minutes on two shared cores allow).
+  FF 512; batch 32, 3,000 steps (what ~80 minutes on two shared cores allow).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -86,7 +86,7 @@ class TrainConfig:
 
     batch: int = 32
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 1800
+    steps: int = 3000
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""
