@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -11,6 +12,12 @@ import numpy as np
 
 from app._errors import CliError
 from app._io import load_design, write_json
+
+# OpenMP threads that spin while waiting starve each other when other jobs share the two
+# cores: a decoder step measured 4.1 s with 2 spinning threads, 1.0 s with 1 thread and
+# 0.75 s with 2 passive ones. It must be set before torch loads its OpenMP runtime, which
+# happens on the first torch import (this module imports torch only inside commands).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 DEFAULT_DATA = Path("data")
 """Datasets live in ``data/genome-r{resolution}`` unless ``--data`` says otherwise."""
