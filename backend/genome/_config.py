@@ -107,7 +107,10 @@ class TrainConfig:
     latent: Literal["sphere", "euclidean", "vae"] = "sphere"
     """``sphere``: z on S³¹ (ours); ``euclidean``: no normalisation; ``vae``: Gaussian latent."""
     precision: Literal["fp32", "bf16"] = "bf16"
-    """``bf16`` runs forward passes under CPU bf16 autocast (measured faster here)."""
+    """``bf16`` runs the decoder under CPU bf16 autocast (measured 25 % faster here)."""
+    encoder_precision: Literal["fp32", "bf16"] = "fp32"
+    """Autocast of the encoder: its conv3d backward measured 10× *slower* in bf16 on this
+    CPU (1.4 s against 0.1 s for 32 designs at 32³), so it runs in fp32."""
     log_every: int = 20
     """Steps between metric rows in ``metrics.csv``."""
     checkpoint_every_s: float = 180.0

@@ -61,7 +61,9 @@ class GenomeNet(nn.Module):
 
     def encode_raw(self, batch: Batch) -> torch.Tensor:
         """(B, D) or (B, 2D) for the VAE (mean, log-variance): encoder output."""
-        return self.encoder(batch.channels(), batch.nodes, batch.node_mask, batch.adjacency())
+        bf16 = self.cfg.train.encoder_precision == "bf16" and torch.is_autocast_enabled("cpu")
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            return self.encoder(batch.channels(), batch.nodes, batch.node_mask, batch.adjacency())
 
     def genome(self, raw: torch.Tensor) -> torch.Tensor:
         """The deterministic genome of raw encoder output: unit z (sphere), z, or the VAE mean."""
