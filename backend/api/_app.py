@@ -27,6 +27,7 @@ from backend.api._messages import (
     DecodeRequest,
     DecodeResponse,
     DesignReport,
+    DesignRequest,
     EncodeRequest,
     EncodeResponse,
     ErrorResponse,
@@ -39,7 +40,12 @@ from backend.api._messages import (
     SlerpResponse,
     StageStatus,
 )
-from backend.api._service import DesignService, FabricationUnavailableError, GenomeUnavailableError
+from backend.api._service import (
+    DesignService,
+    DesignView,
+    FabricationUnavailableError,
+    GenomeUnavailableError,
+)
 from backend.compiler import compile_design
 
 TOKEN_HEADER = "x-morpho-token"
@@ -213,6 +219,16 @@ def create_app(
         )
 
     @app.post(
+        "/api/designs/mesh",
+        response_class=Response,
+        responses={200: {"content": {"model/gltf-binary": {}}, "description": "display meshes (GLB)"}},
+    )
+    def mesh_route(req: DesignRequest) -> Response:
+        """The studio's display meshes of a design as one binary glTF: a node per part
+        (``root``, ``a{appendage}_s{segment}``), metres, world frame, +z up."""
+        return Response(view_glb(service.view(req.design)), media_type="model/gltf-binary")
+
+    @app.post(
         "/api/designs/kit",
         response_class=Response,
         responses={200: {"content": {"application/zip": {}}, "description": "the kit zip"}},
@@ -243,6 +259,18 @@ def create_app(
         raise HTTPException(404, f"unknown gallery id {entry_id!r}; known ids: {ids}")
 
     return app
+
+
+def view_glb(view: DesignView) -> bytes:
+    """The display meshes of ``view`` as GLB bytes (one named node per part)."""
+    import trimesh
+
+    scene = trimesh.Scene()
+    for p in view.parts:
+        scene.add_geometry(
+            trimesh.Trimesh(p.vertices, p.faces, process=False), geom_name=p.name, node_name=p.name
+        )
+    return scene.export(file_type="glb")
 
 
 def _reason_text(reasons: Any) -> list[str]:

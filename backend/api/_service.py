@@ -133,6 +133,9 @@ class ServiceConfig:
     """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
     kit_cache_size: int = 8
     """Kits kept in memory (each holds its meshes and zip bytes)."""
+    prefetch: bool = True
+    """Decode the positions the sliders can reach in the background (off: every slider
+    step decodes on demand; the benchmark's cold rows)."""
     prefetch_batch: int = 8
     """Genomes decoded per batch by the background prefetcher: batching amortises the
     per-token cost (8 genomes take about 2.5x one, measured), while an interactive decode
@@ -281,7 +284,7 @@ class DesignService:
         """Decode and view the genomes ``zs`` (K, 32) in the background, in that order,
         replacing any earlier prefetch. The slerp track is prefetched this way, so moving
         the slider lands on finished bodies."""
-        if self.genome is None:
+        if self.genome is None or not self.config.prefetch:
             return
         self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking)
 

@@ -23,6 +23,7 @@ ROUTES = [
     "/api/genomes/encode",
     "/api/genomes/slerp",
     "/api/designs/compile",
+    "/api/designs/mesh",
     "/api/designs/kit",
 ]
 
@@ -95,7 +96,7 @@ def test_compile_reports_an_invalid_design_with_its_reason(client):
 def test_bad_designs_get_422_naming_the_field(client, mutate, needle):
     d = design([[segment()]]).to_dict()
     mutate(d)
-    for path in ("/api/designs/compile", "/api/genomes/encode", "/api/designs/kit"):
+    for path in ("/api/designs/compile", "/api/genomes/encode", "/api/designs/mesh", "/api/designs/kit"):
         r = client.post(path, json={"design": d})
         assert r.status_code == 422, (path, r.text)
         assert needle in r.json()["detail"], r.json()["detail"]
@@ -252,3 +253,20 @@ def test_cached_compile_serves_the_services_resolution():
     d = design([[segment()]])
     assert c.post("/api/designs/compile", json={"design": d.to_dict(), "resolution": 32}).status_code == 200
     assert svc.compile(d).grid.resolution == 32
+
+
+def test_mesh_returns_the_display_meshes_as_glb(client, bare_service):
+    import io
+
+    import trimesh
+
+    d = design([[segment(), segment()], [segment()]])
+    r = client.post("/api/designs/mesh", json={"design": d.to_dict()})
+    assert r.status_code == 200 and r.headers["content-type"] == "model/gltf-binary"
+    scene = trimesh.load(io.BytesIO(r.content), file_type="glb")
+    parts = bare_service.view(d).parts
+    assert sorted(scene.geometry) == sorted(p.name for p in parts) == ["a0_s0", "a0_s1", "a1_s0", "root"]
+    for p in parts:
+        g = scene.geometry[p.name]
+        assert len(g.faces) == len(p.faces)
+        np.testing.assert_allclose(np.sort(g.vertices, axis=0), np.sort(p.vertices, axis=0), atol=1e-6)
