@@ -1,10 +1,10 @@
 """Genome model throughput: training samples/s (fp32 vs bf16 autocast), encode and decode latency.
 
-    python benchmarks/bench_genome.py [--profile cpu] [--steps 12] [--warmup 6] [--checkpoint P]
+    python benchmarks/bench_genome.py [--profile cpu] [--steps 12] [--warmup 4] [--checkpoint P]
 
-Training is timed on sampled designs (voxelised here, no dataset needed) after
-``--warmup`` steps, which absorb oneDNN's per-shape kernel creation (sequence widths are
-rounded to multiples of 32, so after warm-up the shapes repeat). Encode/decode latency
+Training is timed on 256 sampled designs (voxelised here, no dataset needed) after
+``--warmup`` steps, for three autocast variants (all fp32; bf16 decoder with fp32
+encoder, the cpu default; bf16 everywhere). Encode/decode latency
 uses the shipped model (or ``--checkpoint``), at batch 1 and 32, in ms per design;
 decode is greedy with and without geometric masking. The machine is shared, so numbers
 carry the load of whatever else runs: compare rows of one run, not across runs.
@@ -13,24 +13,35 @@ carry the load of whatever else runs: compare rows of one run, not across runs.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-import numpy as np
-import torch
+# Passive OpenMP waiting, as the genome CLI sets it (spinning threads starve on shared cores).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from backend.design import sample_designs
-from backend.genome import GenomeModel, get_config
-from backend.genome._batch import collate
-from backend.genome._data import DesignSet
-from backend.genome._net import GenomeNet
-from backend.genome._train import token_array
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from backend.design import sample_designs  # noqa: E402
+from backend.genome import GenomeModel, get_config  # noqa: E402
+from backend.genome._batch import collate  # noqa: E402
+from backend.genome._data import DesignSet  # noqa: E402
+from backend.genome._net import GenomeNet  # noqa: E402
+from backend.genome._train import token_array  # noqa: E402
+
+VARIANTS = (
+    ("fp32", {"precision": "fp32", "encoder_precision": "fp32"}),
+    ("bf16 decoder, fp32 encoder (cpu default)", {"precision": "bf16", "encoder_precision": "fp32"}),
+    ("bf16 decoder and encoder", {"precision": "bf16", "encoder_precision": "bf16"}),
+)
+"""Autocast variants timed for training."""
 
 
 def train_rate(
-    profile: str, precision: str, designs: DesignSet, tokens: np.ndarray, steps: int, warmup: int
+    profile: str, changes: dict, designs: DesignSet, tokens: np.ndarray, steps: int, warmup: int
 ) -> float:
-    cfg = get_config(profile)
-    cfg = cfg.replace(train={"precision": precision})
+    """Training samples/s of ``profile`` with ``changes`` to its train config."""
+    cfg = get_config(profile).replace(train=changes)
     torch.manual_seed(0)
     net = GenomeNet(cfg)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4)
@@ -41,7 +52,7 @@ def train_rate(
         gen = torch.Generator().manual_seed(s)
         t0 = time.perf_counter()
         batch = collate(designs, idx, tokens)
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.train.precision == "bf16"):
             parts = net.loss(batch, gen)
         opt.zero_grad()
         parts.total.backward()
@@ -63,7 +74,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default="cpu")
     ap.add_argument("--steps", type=int, default=12)
-    ap.add_argument("--warmup", type=int, default=6)
+    ap.add_argument("--warmup", type=int, default=4)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--skip-train", action="store_true")
     args = ap.parse_args()
@@ -74,12 +85,11 @@ def main() -> None:
     if not args.skip_train:
         ds = DesignSet.from_designs(designs, resolution=cfg.data.resolution, oversample=cfg.data.oversample)
         tokens = token_array(ds)
-        rates = {
-            p: train_rate(args.profile, p, ds, tokens, args.steps, args.warmup) for p in ("fp32", "bf16")
-        }
-        rows.append(("train samples/s, fp32", f"{rates['fp32']:.1f}"))
-        rows.append(("train samples/s, bf16 autocast", f"{rates['bf16']:.1f}"))
-        rows.append(("bf16 / fp32", f"{rates['bf16'] / rates['fp32']:.2f}"))
+        base = None
+        for name, changes in VARIANTS:
+            rate = train_rate(args.profile, changes, ds, tokens, args.steps, args.warmup)
+            base = base or rate
+            rows.append((f"train samples/s, {name}", f"{rate:.1f} ({rate / base:.2f}x fp32)"))
     model = GenomeModel.load(args.checkpoint)
     z32 = model.encode(designs[:32])
     for n in (1, 32):
