@@ -54,6 +54,13 @@ METRIC_KEYS = (
 )
 """The keys of ``morpho genome eval --json``, in the paper's column order."""
 
+DECODE_BATCH = 256
+"""Rows decoded together with grammar masking only: per-step overhead dominates on CPU, so a
+large batch is cheaper per design (77 ms at 256 against 113 ms at 64, measured)."""
+GEOMETRIC_DECODE_BATCH = 64
+"""With geometric masking the mask's cost grows faster than linearly in rows (233 ms per
+design at 256 against 181 ms at 64), so batches stay at 64."""
+
 PAPER_ROWS = {
     "Ours (2M)": (1.00, 0.96, 0.82, None, 1.00, 0.97, 0.92, 0.97, 0.91),
     "Ours (200k)": (1.00, 0.84, 0.65, None, 1.00, 0.99, 0.76, 0.96, 0.90),
@@ -161,7 +168,9 @@ def evaluate(
     say(f"encoded {len(z)} test designs")
 
     t = time.perf_counter()
-    dec = [tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=False)]
+    dec = [
+        tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=False, batch_size=DECODE_BATCH)
+    ]
     timings["decode_s"] = time.perf_counter() - t
     app_acc = float(np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)]))
     joint_acc = float(np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)]))
@@ -170,7 +179,10 @@ def evaluate(
     say(f"reconstruction: appendages {app_acc:.3f}, joints {joint_acc:.3f}, validity {valid:.3f}")
 
     t = time.perf_counter()
-    dec_geo = [tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=True)]
+    dec_geo = [
+        tokens_to_design(s)
+        for s in model.decode_tokens(z, geometric_masking=True, batch_size=GEOMETRIC_DECODE_BATCH)
+    ]
     timings["decode_geometric_s"] = time.perf_counter() - t
     valid_geo = float(np.mean(_geometric_valid(dec_geo)))
     say(f"validity with geometric masking {valid_geo:.3f}")
@@ -198,7 +210,10 @@ def evaluate(
         topo = topo.subset(take)
     zt = model.encode_set(topo)
     topo_designs = topo.designs()
-    dec_t = [tokens_to_design(s).topology for s in model.decode_tokens(zt, geometric_masking=False)]
+    dec_t = [
+        tokens_to_design(s).topology
+        for s in model.decode_tokens(zt, geometric_masking=False, batch_size=DECODE_BATCH)
+    ]
     nn10 = knn(zt, 10)
     topo_nn = topology_knn_accuracy(nn10, [d.topology for d in topo_designs], dec_t)
     length_r = knn_pearson(nn10, topo.length_m)
