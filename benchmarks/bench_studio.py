@@ -91,6 +91,7 @@ def bench_api(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch:
             out.append(1000 * (time.perf_counter() - t0))
     server.should_exit = True
     th.join(5)
+    service.close()
     return out
 
 
@@ -151,6 +152,7 @@ def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefet
             parts.append(dict(s.last_timing_ms))
         ctx.close()
     studio.stop()
+    studio.service.close()
     return total, parts, track_s
 
 

@@ -17,7 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--token", default=None, help=f"access token, required off loopback (default ${TOKEN_ENV})"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the studio's sampler")
+    p.add_argument(
+        "--model", default=None, help="genome checkpoint to load (default: the shipped model in models/)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the studio's random genomes and samples")
     p.set_defaults(func=_studio)
 
 
@@ -28,6 +31,7 @@ def launch_config(args: argparse.Namespace) -> LaunchConfig:
         port=args.port,
         api_port=args.api_port,
         token=args.token or os.environ.get(TOKEN_ENV) or None,
+        model=args.model,
         seed=args.seed,
     )
 

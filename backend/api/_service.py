@@ -288,6 +288,10 @@ class DesignService:
             return
         self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking)
 
+    def close(self) -> None:
+        """Stop the background prefetcher (call before the process exits)."""
+        self._prefetch.close()
+
     def prefetch_idle(self, timeout_s: float | None = None) -> bool:
         """Block until the prefetcher has nothing left to do; False on timeout."""
         return self._prefetch.wait_idle(timeout_s)
@@ -357,6 +361,7 @@ class _Prefetcher:
         self._todo: list[np.ndarray] = []
         self._masking = True
         self._busy = False
+        self._closed = False
         self._thread: threading.Thread | None = None
         self.yield_to_interactive = threading.Event()
         self.done = 0
@@ -366,6 +371,8 @@ class _Prefetcher:
 
     def replace(self, zs: list[np.ndarray], masking: bool) -> None:
         with self._cv:
+            if self._closed:
+                return
             self._todo = list(zs)
             self._masking = masking
             if self._thread is None:
@@ -377,11 +384,23 @@ class _Prefetcher:
         with self._cv:
             return self._cv.wait_for(lambda: not self._todo and not self._busy, timeout=timeout_s)
 
+    def close(self, timeout_s: float = 30.0) -> None:
+        """Drop what is left and wait for the batch in flight (a thread killed inside torch
+        at interpreter exit aborts the process)."""
+        with self._cv:
+            self._closed = True
+            self._todo = []
+            self._cv.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+
     def _run(self) -> None:
         svc = self._service
         while True:
             with self._cv:
-                self._cv.wait_for(lambda: bool(self._todo))
+                self._cv.wait_for(lambda: bool(self._todo) or self._closed)
+                if self._closed:
+                    return
                 n = svc.config.prefetch_batch
                 batch, self._todo = self._todo[:n], self._todo[n:]
                 masking = self._masking

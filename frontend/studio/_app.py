@@ -36,6 +36,7 @@ class Studio:
 
     def __init__(self, config: StudioConfig | None = None, *, service: DesignService | None = None) -> None:
         self.config = config or StudioConfig()
+        self._own_service = service is None
         self.service = service or DesignService()
         self.sessions: dict[int, StudioSession] = {}
         self._lock = threading.Lock()
@@ -92,7 +93,10 @@ class Studio:
             session.close()
 
     def stop(self) -> None:
-        """Close the server and every connection."""
+        """Close the server and every connection; wait for kit builds in flight (and stop
+        the service's prefetcher if the studio made the service)."""
+        self.server.stop()
         for s in list(self.sessions.values()):
             s.close()
-        self.server.stop()
+        if self._own_service:
+            self.service.close()

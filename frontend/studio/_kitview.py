@@ -345,9 +345,13 @@ class KitView:
             "genome.json", GenomeMsg(z=z.tolist()).model_dump_json().encode(), save_immediately=True
         )
 
-    def close(self) -> None:
-        """Stop the animation (a running build finishes into the shared cache)."""
+    def close(self, timeout_s: float = 120.0) -> None:
+        """Stop the animation and wait for a running build (it finishes into the shared
+        cache; a thread killed inside a native build at exit aborts the process)."""
         self._anim_stop.set()
+        t = self._build_thread
+        if t is not None:
+            t.join(timeout_s)
 
 
 def _distal(kit: Any, child: str) -> list[str]:

@@ -53,3 +53,47 @@ def test_a_token_allows_an_exposed_host():
     check_launch(LaunchConfig(host="0.0.0.0", token="s3cret"))
     with pytest.raises(LaunchError, match="--token"):
         check_launch(LaunchConfig(host="10.0.0.2", token=""))
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_launch_serves_the_api_and_the_studio_behind_one_token():
+    import httpx2 as httpx
+
+    from app.launcher import launch
+    from backend.api import DesignService, ServiceConfig
+
+    cfg = LaunchConfig(port=_free_port(), api_port=_free_port(), token="tok")
+    running = launch(cfg, service=DesignService(ServiceConfig(resolution=32)))
+    try:
+        assert running.api_url == f"http://127.0.0.1:{cfg.api_port}"
+        assert httpx.get(f"{running.api_url}/api/health").status_code == 401
+        r = httpx.get(f"{running.api_url}/api/health", headers={"x-morpho-token": "tok"})
+        assert r.status_code == 200 and r.json()["status"] == "ok"
+        assert httpx.get(f"{running.api_url}/docs").status_code == 200
+        page = httpx.get(running.studio_url)
+        assert page.status_code == 200 and "<html" in page.text[:200].lower()
+        assert running.studio.config.token == "tok"
+    finally:
+        running.stop()
+    assert not running.api_thread.is_alive()
+
+
+def test_a_busy_api_port_is_a_clear_launch_error():
+    import socket
+
+    from app.launcher import launch
+    from backend.api import DesignService
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        busy = s.getsockname()[1]
+        with pytest.raises(LaunchError, match=rf"could not listen on 127.0.0.1:{busy}.*--api-port"):
+            launch(LaunchConfig(port=_free_port(), api_port=busy), service=DesignService())

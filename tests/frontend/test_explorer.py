@@ -13,7 +13,9 @@ from tests.api.tiny_model import tiny_genome_model
 
 @pytest.fixture(scope="module")
 def service():
-    return DesignService(ServiceConfig(resolution=32), genome=tiny_genome_model())
+    service = DesignService(ServiceConfig(resolution=32), genome=tiny_genome_model())
+    yield service
+    service.close()
 
 
 @pytest.fixture

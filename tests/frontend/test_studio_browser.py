@@ -27,12 +27,14 @@ def genome_service():
 
     torch.set_num_threads(1)
     build_kit, _ = load_build_kit()
-    return DesignService(
+    service = DesignService(
         ServiceConfig(resolution=64),
         genome=tiny_genome_model(),
         genome_detail="Test genome model: tiny profile, random weights.",
         build_kit=build_kit,
     )
+    yield service
+    service.close()
 
 
 @pytest.fixture
