@@ -32,6 +32,7 @@ from scipy.spatial import cKDTree
 from backend.compiler import compile_design
 from backend.design import sample_designs
 from backend.fabrication import PRESETS, FitConfig, build_kit, plan_mounts
+from backend.fabrication._hardware import PLA_INFILL, PLA_SHELL_M
 
 STAGES = ("compile", "fit", "mesh", "sweep", "carve", "export")
 
@@ -187,9 +188,9 @@ def slicer_check(kits: list, n_parts: int) -> None:
         print("\n(slicer check skipped: prusa-slicer is not on PATH)")
         return
     print(f"\n## PLA grams: PrusaSlicer default profile vs the kit's model ({n_parts} parts)\n")
-    print("| part | volume cm³ | slicer g | kit g | kit / slicer | solid x 0.6 / slicer |")
-    print("|---|---:|---:|---:|---:|---:|")
-    done, ratios, naive = 0, [], []
+    print("| part | volume cm³ | area cm² | slicer g | kit g | kit / slicer | solid x 0.6 / slicer |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    done, ratios, naive, fit = 0, [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for k in (k for k in kits if not k.rejected):
             for name, part in k.parts.items():
@@ -210,6 +211,8 @@ def slicer_check(kits: list, n_parts: int) -> None:
                     continue
                 g = float(m.group(1))
                 solid = 1.24 * part.volume_m3 * 1e6
+                area = float(part.carved.area) * 1e4
+                fit.append((part.volume_m3 * 1e6, area, g))
                 ratios.append(part.pla_g / g)
                 naive.append(0.6 * solid / g)
                 print(
@@ -218,6 +221,12 @@ def slicer_check(kits: list, n_parts: int) -> None:
                     f"{naive[-1]:.2f} |"
                 )
                 done += 1
+    if fit:
+        # Least-squares shell thickness t of g = 1.24 (f V + (1 - f) A t), f = PLA_INFILL.
+        v, a, g = (np.array(c) for c in zip(*fit, strict=True))
+        x = (1 - PLA_INFILL) * a * 1.24
+        t_cm = float(x @ (g - 1.24 * PLA_INFILL * v) / (x @ x))
+        print(f"\nFitted shell over these parts: {t_cm * 10:.2f} mm (in use: {PLA_SHELL_M * 1000:.2f} mm)")
     if ratios:
         print(
             f"\nkit/slicer: mean {np.mean(ratios):.2f}, range {min(ratios):.2f}-{max(ratios):.2f}; "

@@ -140,7 +140,8 @@ class Kit:
         return bool(self.reasons)
 
     def hardware(self) -> list[tuple[str, Box]]:
-        """Every servo and frame box as (joint name, box) with its world pose."""
+        """Every hardware box as (joint name, box) with its world pose: servo, frame plate,
+        H101 plates, and the insert blocks the fit check measures (``*_inserts``)."""
         out = []
         for m in self.mounts:
             out += [(m.name, b) for b in (m.servo(), *m.frame(), *m.h101(), m.h101_inserts())]

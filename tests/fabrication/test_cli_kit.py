@@ -2,16 +2,16 @@ import json
 import zipfile
 
 import pytest
-from conftest import arm_design, segment
 
 from app.cli import main
 from backend.fabrication import PRESETS
+from tests.fabrication._designs import arm_design, segment
 
 
 @pytest.fixture
 def preview_fast(monkeypatch):
     """Run the CLI's presets at the tests' coarse config (same code, less time)."""
-    from conftest import COARSE
+    from tests.fabrication._designs import COARSE
 
     monkeypatch.setitem(PRESETS, "print", COARSE)
     monkeypatch.setitem(PRESETS, "preview", COARSE)

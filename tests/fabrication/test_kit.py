@@ -7,7 +7,6 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
-from conftest import COARSE, arm_design, segment
 
 from backend.fabrication import build_kit, printed_mass_kg
 from backend.fabrication._hardware import (
@@ -16,6 +15,7 @@ from backend.fabrication._hardware import (
     S102_MASS_KG,
     SERVO_MASS_KG,
 )
+from tests.fabrication._designs import COARSE, arm_design, segment
 
 EXPECTED_FILES = {
     "README.md",
@@ -124,6 +124,9 @@ def test_mjcf_compiles_with_servos_and_a_passive_simulation_stays_finite(two_joi
     coll = [g for g in range(model.ngeom) if model.geom_contype[g]]
     assert len(coll) >= 3 * 2
     data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    # At rest no collision piece presses into another body's (the knuckle gap, the sweep).
+    assert all(data.contact[i].dist > -0.001 for i in range(data.ncon))
     mujoco.mj_step(model, data, nstep=1000)  # 2 s under gravity, servos holding angle 0
     assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
     assert np.all(data.qpos >= model.jnt_range[:, 0] - 0.05) and np.all(

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
-from conftest import arm_design, segment
 
 from backend.compiler import compile_design
 from backend.fabrication import FitConfig, plan_mounts
 from backend.fabrication._hardware import servo_box
 from backend.fabrication._mount import servo_frame
+from tests.fabrication._designs import arm_design, segment
 
 
 def test_servo_frame_puts_the_horn_on_the_hinge_and_the_body_in_the_parent():

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
-from conftest import arm_design, segment
 
 from backend.compiler import compile_design
 from backend.fabrication import build_fields
 from backend.fabrication._solid import part_field
+from tests.fabrication._designs import arm_design, segment
 
 
 def _inside_points(pf):

@@ -1,0 +1,30 @@
+"""Designs and the coarse kit config of the fabrication tests, built on ``tests.factories``."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from backend.design import Design, Segment
+from backend.fabrication import PRESETS, SweepConfig
+from tests import factories
+
+
+def segment(**kw) -> Segment:
+    """A fat, straight segment (4 × 4 cm section, 6 cm long: room for a servo) unless overridden."""
+    return factories.segment(**{"length_m": 0.06, "width_m": 0.04, "depth_m": 0.04, **kw})
+
+
+def arm_design(segments: list[Segment], *, spoke_radius_m: float = 0.03) -> Design:
+    """One appendage on spoke 0 (along +x, in the hub plane, tip 10 cm out) of a solid round hub."""
+    spokes = [factories.spoke(0.0, radius_m=spoke_radius_m, length_m=0.1, activation=1.0)] + [
+        factories.spoke(a, built=False, radius_m=0.01, length_m=0.06) for a in (1.2, 2.4, -2.4, -1.2)
+    ]
+    return factories.design([segments], spokes=spokes, ring_fraction=0.5, infill=4.0)
+
+
+COARSE = dataclasses.replace(
+    PRESETS["preview"], pitch_m=0.003, sweep=SweepConfig(step_rad=float(np.deg2rad(15.0)))
+)
+"""Test config: 3 mm lattice, 15° sweep steps (fast; the same code paths as ``print``)."""
