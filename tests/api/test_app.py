@@ -189,6 +189,20 @@ def test_gallery_lists_every_appendage_count_and_unknown_ids_are_404(client):
 def test_gallery_designs_are_valid_at_128(client):
     for g in load_gallery():
         assert compile_design(g.design, resolution=128).valid, g.id
+    for n in range(1, 6):
+        rich = next(g for g in load_gallery() if g.id == f"a{n}-1")
+        assert rich.design.n_appendages == n and rich.design.n_joints >= 2 * n
+
+
+@pytest.mark.slow
+def test_gallery_promises_a_buildable_design_per_appendage_count():
+    from backend.fabrication import build_kit
+
+    for n in range(1, 6):
+        g = next(g for g in load_gallery() if g.id == f"a{n}-0")
+        assert g.design.n_appendages == n
+        kit = build_kit(g.design)
+        assert not kit.rejected, (g.id, [r.code for r in kit.reasons])
 
 
 def test_oversize_bodies_are_refused_before_parsing(client):

@@ -126,12 +126,55 @@ def test_moving_the_slerp_slider_changes_the_body(page, genome_studio, tmp_path)
     np.testing.assert_allclose(json.loads(text)["z"], b, atol=1e-9)
 
 
+def test_nudge_back_pad_and_open_a_design_file(page, genome_studio, tmp_path):
+    session = _open(page, genome_studio)
+    ex = session.explorer
+    start_z, start_state = session.z.copy(), ex.state
+    page.get_by_role("button", name="Nudge").click()
+    wait_until(lambda: session.updates >= 2, timeout_s=60, what="the nudged body")
+    assert np.arccos(np.clip(session.z @ start_z, -1, 1)) == pytest.approx(0.15, abs=1e-6)
+    page.get_by_role("button", name="Back (1)").click()
+    wait_until(lambda: session.updates >= 3, timeout_s=60, what="the body after Back")
+    assert ex.state is start_state
+    np.testing.assert_allclose(session.z, start_z, atol=1e-12)
+    # The pad: corner B sits at u = 1, v = 0.
+    page.get_by_role("combobox", name="Mode").click()
+    page.get_by_role("option", name="pad A B C D").click()
+    thumb = _slider_thumb(page, "pad u")
+    thumb.focus()
+    thumb.press("End")
+    wait_until(lambda: ex.state.mode == "pad" and ex.state.u == 1.0, what="the pad at u = 1")
+    wait_until(lambda: session.source.endswith("u = 1.00, v = 0.00"), timeout_s=60, what="the pad body")
+    np.testing.assert_allclose(session.z, ex.corner("B"), atol=1e-12)
+    # A design file from disk becomes the body on show, and its genome corner A.
+    g = next(g for g in genome_studio.service.gallery() if g.id == "a2-1")
+    path = tmp_path / "my-design.json"
+    path.write_text(g.design.to_json(indent=2))
+    with page.expect_file_chooser() as fc:
+        page.get_by_role("button", name="Open design file").click()
+    fc.value.set_files(str(path))
+    wait_until(lambda: session.source.startswith("Design file my-design.json"), timeout_s=60, what="the file")
+    assert session.design == g.design
+    np.testing.assert_allclose(ex.corner("A"), genome_studio.service.encode(g.design), atol=1e-12)
+    # A broken file is refused with its reason, and the body stays.
+    bad = tmp_path / "broken.json"
+    bad.write_text('{"hub": 1}')
+    with page.expect_file_chooser() as fc:
+        page.get_by_role("button", name="Open design file").click()
+    fc.value.set_files(str(bad))
+    page.get_by_text("Not a valid design").wait_for(timeout=10_000)
+    assert session.design == g.design
+
+
 def test_download_kit_and_design(page, genome_studio):
+    svc = genome_studio.service
+    # The gallery promises a buildable design per appendage count (a{n}-0); take the first.
+    gid = next(g.id for g in svc.gallery() if g.id.endswith("-0") and not svc.kit(g.design).rejected)
     session = _open(page, genome_studio)
     page.get_by_role("combobox", name="Gallery").click()
-    page.get_by_role("option", name="a1-0").first.click()
+    page.get_by_role("option", name=gid).first.click()
     page.get_by_role("button", name="Open gallery design").click()
-    wait_until(lambda: session.source.startswith("Gallery design a1-0"), timeout_s=60, what="a1-0")
+    wait_until(lambda: session.source.startswith(f"Gallery design {gid}"), timeout_s=60, what=gid)
     design = session.design
     page.get_by_role("tab", name="Kit").click()
     with page.expect_download(timeout=180_000) as dl:
