@@ -53,7 +53,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--data", type=Path, default=None, help="dataset directory (built if missing)")
     t.add_argument("--n-train", type=_positive, default=None, help="training designs")
-    t.add_argument("--steps", type=_positive, default=None, help="optimizer steps of the schedule")
+    t.add_argument(
+        "--steps",
+        type=_positive,
+        default=None,
+        help="optimizer steps of the schedule (with --resume: re-plan)",
+    )
     t.add_argument("--batch", type=_positive, default=None, help="designs per step")
     t.add_argument("--precision", choices=("fp32", "bf16"), default=None)
     t.add_argument("--max-steps", type=_positive, default=None, help="stop this session after N steps")
@@ -133,6 +138,8 @@ def _train(args: argparse.Namespace) -> int:
         if not ck.is_file():
             raise CliError(f"{ck}: nothing to resume (start without --resume)")
         cfg = GenomeConfig.from_dict(json.loads((out / "config.json").read_text()))
+        if args.steps:
+            cfg = cfg.replace(train={"steps": args.steps})
     else:
         if (out / "checkpoint.pt").exists():
             raise CliError(f"{out} already holds a run; add --resume to continue it")
@@ -158,6 +165,7 @@ def _train(args: argparse.Namespace) -> int:
             resume=args.resume,
             max_steps=args.max_steps,
             progress=not args.no_progress,
+            replan_steps=args.steps if args.resume else None,
         )
     except (ValueError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None

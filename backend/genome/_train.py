@@ -124,6 +124,7 @@ def train(
     max_steps: int | None = None,
     progress: bool = True,
     train_set: DesignSet | None = None,
+    replan_steps: int | None = None,
 ) -> TrainResult:
     """Train ``cfg`` into ``out_dir`` on the ``train`` split under ``data_root``.
 
@@ -131,6 +132,11 @@ def train(
     (``cfg`` is then ignored); without it, an existing checkpoint raises ``ValueError``.
     ``max_steps`` stops this call after that many steps (the schedule still targets
     ``cfg.train.steps``). ``train_set`` overrides the split (tests).
+
+    ``replan_steps`` (with ``resume``) changes the planned total: the cosine is recomputed
+    so that it reaches zero at the new last step. Before the cosine is far along, the
+    learning rate barely jumps (3,000 → 2,400 at step 400 of 300 warm-up: ×0.997 → ×0.994).
+    The change is saved in ``config.json`` and the checkpoint, and logged in ``replans``.
     """
     out = Path(out_dir)
     ck_path, cfg_path, csv_path = out / "checkpoint.pt", out / "config.json", out / "metrics.csv"
@@ -140,8 +146,17 @@ def train(
             raise FileNotFoundError(f"{ck_path}: nothing to resume")
         ck = read(ck_path)
         cfg = GenomeConfig.from_dict(ck["config"])
+        if replan_steps is not None and replan_steps != cfg.train.steps:
+            if replan_steps <= int(ck["step"]):
+                raise ValueError(f"cannot re-plan to {replan_steps} steps: the run is at step {ck['step']}")
+            replans = list(ck.get("replans", [])) + [[int(ck["step"]), cfg.train.steps, replan_steps]]
+            cfg = cfg.replace(train={"steps": replan_steps})
+            ck["replans"] = replans
+    elif replan_steps is not None:
+        raise ValueError("replan_steps needs resume=True (a new run takes its steps from the config)")
     elif ck_path.exists():
         raise ValueError(f"{out} already holds a run; pass resume=True (--resume) to continue it")
+    replans = list(ck.get("replans", [])) if ck is not None else []
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(cfg.to_json() + "\n")
     tc = cfg.train
@@ -185,6 +200,7 @@ def train(
                 "train_seconds": train_s,
                 "samples": samples,
                 "skipped": skipped,
+                "replans": replans,
             },
             ck_path,
         )

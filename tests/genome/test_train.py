@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import pytest
 import torch
@@ -70,3 +71,24 @@ def test_run_directory_rules(tiny_data, tmp_path, tiny_run):
     wrong = get_config("tiny").replace(data={"resolution": 24})
     with pytest.raises(ValueError, match="voxelised at 16"):
         train(wrong, tmp_path / "w", data_root=tiny_data, progress=False)
+
+
+def test_replan_moves_the_end_of_the_schedule(tiny_data, tmp_path):
+    cfg = get_config("tiny").replace(train={"steps": 8, "warmup_frac": 0.25})
+    train(cfg, tmp_path / "p", data_root=tiny_data, progress=False, max_steps=3)
+    with pytest.raises(ValueError, match="cannot re-plan to 2"):
+        train(cfg, tmp_path / "p", data_root=tiny_data, progress=False, resume=True, replan_steps=2)
+    res = train(cfg, tmp_path / "p", data_root=tiny_data, progress=False, resume=True, replan_steps=5)
+    assert res.finished and res.step == 5
+    ck = torch.load(tmp_path / "p" / "checkpoint.pt", weights_only=True)
+    assert ck["replans"] == [[3, 8, 5]] and ck["config"]["train"]["steps"] == 5
+    rows = _rows(tmp_path / "p" / "metrics.csv")
+    lrs = [float(r["lr"]) for r in rows]
+    # The row of step 4 logs the rate set for the next step (index 4) by the new plan: warm-up
+    # round(0.25 * 5) = 1 step, cosine over 4: 0.5 (1 + cos(pi * 3/4)) * 1e-3 = 1.4645e-4.
+    assert lrs[3] == pytest.approx(1.4644661e-4, rel=1e-6)
+    # Under the old plan (8 steps, warm-up 2, span 6) it would have been 0.5 (1 + cos(pi/3)) e-3.
+    assert lrs[2] == pytest.approx(0.5 * (1 + math.cos(math.pi / 6)) * 1e-3, rel=1e-6)
+    assert lrs[-1] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="needs resume"):
+        train(cfg, tmp_path / "q", data_root=tiny_data, progress=False, replan_steps=5)
