@@ -95,8 +95,10 @@ def load_genome_model(path: str | None = None) -> tuple[GenomeModelLike | None, 
         return None, f"No trained genome model was found in {where}; genome tools are off."
     except (OSError, ValueError, RuntimeError, KeyError) as exc:
         return None, f"The genome model in {where} could not be loaded: {exc}"
-    name = getattr(model, "name", None) or type(model).__name__
-    return model, f"Genome model loaded: {name} from {where}."
+    profile = getattr(getattr(model, "config", None), "profile", None)
+    source = getattr(model, "source", None) or where
+    what = f"the `{profile}` profile" if profile else type(model).__name__
+    return model, f"Genome model loaded: {what}, from {source}."
 
 
 def load_build_kit() -> tuple[Callable[..., Any] | None, str]:

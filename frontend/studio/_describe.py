@@ -31,6 +31,13 @@ def design_summary_md(view: DesignView, *, source: str = "") -> str:
     return "\n".join(lines)
 
 
+def walk_line_md(view: DesignView) -> str:
+    """One line for the Explore tab: topology, joints and validity of the body on show."""
+    r = view.report
+    verdict = "valid" if r["valid"] else "not valid: " + ", ".join(x["code"] for x in r["reasons"])
+    return f"On show: topology `{tuple(r['topology'])}` · {r['n_joints']} joints · {verdict}"
+
+
 def _deg(rad: float) -> str:
     return f"{math.degrees(rad):.0f}°"
 

@@ -21,7 +21,7 @@ from backend.api._messages import GenomeMsg
 from backend.design import MAX_JSON_BYTES, Design, DesignError, sample_design
 from frontend.studio._barcode import barcode_figure
 from frontend.studio._body import BodyView
-from frontend.studio._describe import design_parameters_md, design_summary_md
+from frontend.studio._describe import design_parameters_md, design_summary_md, walk_line_md
 from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer
 from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
@@ -108,6 +108,7 @@ class StudioSession:
             self.gallery_button.on_click(self._on_gallery)
             self.upload = gui.add_upload_button("Open design file", icon=viser.Icon.UPLOAD, mime_type=".json")
             self.upload.on_upload(self._on_upload)
+        self.walk_summary = gui.add_markdown("")
         with gui.add_folder("Walk the genome", visible=has):
             self.mode = gui.add_dropdown("Mode", ("slerp A→B", "pad A B C D"))
             self.mode.on_update(self._on_mode)
@@ -320,6 +321,7 @@ class StudioSession:
             self.design, self.view, self.z, self.source = design, view, z, source
             self.body.show(view.parts)
             self.summary.content = design_summary_md(view, source=source)
+            self.walk_summary.content = walk_line_md(view)
             self.params.content = design_parameters_md(design)
             self.genome_text.value = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
             if z is not None:

@@ -22,6 +22,7 @@ from frontend.studio import (
     nudge,
     surface_voxels,
 )
+from frontend.studio._describe import walk_line_md
 from frontend.studio._explorer import snap
 from frontend.studio._kitview import pose_about_hinge, sweep_profile
 from tests.factories import design, segment
@@ -140,6 +141,8 @@ def test_summary_and_parameter_panels_state_the_design():
     bad = svc.view(design([[segment(length_m=0.06) for _ in range(8)]]))
     md = design_summary_md(bad)
     assert "**Valid**: no (1 reason)" in md and "- `outside_grid`: a0_s" in md
+    assert walk_line_md(ok) == "On show: topology `(2, 1)` · 3 joints · valid"
+    assert walk_line_md(bad) == "On show: topology `(8,)` · 8 joints · not valid: outside_grid"
     params = design_parameters_md(ok.design)
     assert params.count("\n| 0 | yes |") == 1 and "**Appendage 1** (spoke 1, 1 segments)" in params
     assert "| 1 | lateral | 0° | 0° | 4.0 | 2.0 | 2.0 | 1.00 | 0° |" in params
