@@ -100,7 +100,13 @@ def sensitivity(rows: list) -> None:
     print("| min_enclosed | min_backing | max_clash | passes |")
     print("|---:|---:|---:|---:|")
     compiled = [compile_design(d, resolution=64) for d, _ in rows]
-    for enc, back, clash in ((0.5, 0.5, 0.0), (0.3, 0.3, 0.05), (0.2, 0.2, 0.25), (0.0, 0.0, 1.0)):
+    for enc, back, clash in (
+        (0.5, 0.5, 0.0),
+        (0.3, 0.3, 0.05),
+        (0.25, 0.3, 0.05),
+        (0.2, 0.2, 0.25),
+        (0.0, 0.0, 1.0),
+    ):
         cfg = FitConfig(min_enclosed=enc, min_backing=back, max_clash=clash)
         ok = sum(all(m.fits for m in plan_mounts(cd, config=cfg)) for cd in compiled)
         tag = " (default)" if cfg == FitConfig() else ""

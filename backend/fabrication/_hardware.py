@@ -75,6 +75,8 @@ INSERT_HOLE_DEPTH_M = 6.5 * MM
 INSERT_BLOCK_M = 7.5 * MM
 """Material the inserts need behind a frame plate: hole depth plus a 1 mm floor."""
 INSERT_MASS_KG = 0.00025
+SERVO_WALL_M = 2.0 * MM
+"""Thinnest wall that grips a servo in its pocket (about four 0.45 mm perimeters)."""
 CAVITY_CLEARANCE_M = 0.3 * MM
 """Every hardware cavity is its box grown by this on every side (a printed slip fit)."""
 CABLE_CHANNEL_D_M = 5.0 * MM
@@ -183,6 +185,12 @@ def servo_box(T_world_servo: np.ndarray) -> Box:
     top = SERVO_HORN_FROM_TOP_M / MM
     w, h, d = SERVO_SIZE_M / MM
     return _b("servo", T_world_servo, [-w / 2, top - h, -d / 2], [w / 2, top, d / 2])
+
+
+def servo_pocket(T_world_servo: np.ndarray) -> Box:
+    """The servo with the pocket that grips it: its box grown by the cavity clearance plus
+    :data:`SERVO_WALL_M` (the fit check's "servo box + wall")."""
+    return servo_box(T_world_servo).grown(CAVITY_CLEARANCE_M + SERVO_WALL_M)
 
 
 def h101_boxes(T_world_servo: np.ndarray) -> list[Box]:

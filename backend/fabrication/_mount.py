@@ -15,9 +15,11 @@ backing wins (radial on ties, it is the stiffer one).
 
 Fit criterion (all must hold; each failure names the joint, e.g. ``a1_s2``):
 
-1. ``servo_not_enclosed``: at least ``min_enclosed`` of the servo body's volume lies
-   inside the parent's solid, so the servo sits in a pocket that holds it (the rest may
-   stand proud of the surface, as on the paper's robots).
+1. ``servo_not_enclosed``: at least ``min_enclosed`` of the servo box + a 2 mm wall
+   (:func:`~backend.fabrication._hardware.servo_pocket`) lies inside the parent's solid,
+   so the servo sits in a pocket that holds it (the rest may stand open, as on the paper's
+   robots; the top 10 mm are always beyond the joint, in the child's end, so at most about
+   70 % can be; a parent just as thick as the servo, with no walls, gives about 45 %).
 2. ``frame_not_backed``: the chosen frame's insert block is at least ``min_backing``
    inside the parent (the inserts need material to melt into).
 3. ``hinge_frame_not_backed``: the H101's insert block is at least ``min_backing``
@@ -29,8 +31,9 @@ Fit criterion (all must hold; each failure names the joint, e.g. ``a1_s2``):
    joint to joint) cannot be built. Insert blocks may overlap (the inserts are staggered).
 
 Thresholds were set by measurement over 200 sampled valid designs (``docs/fabrication.md``):
-the servo is 20 × 34 × 26 mm and sections are 1-4 cm, so a third of a servo in a pocket
-and a third of an insert block in material are what a 2-2.5 cm section offers; stricter
+the servo is 20 × 34 × 26 mm and sections are 1-4 cm. A quarter of the servo box + wall
+in the parent is a servo sunk about half its depth into a pocket, screwed down by its
+frame; a third of an insert block in material is two of its three insert rows. Stricter
 values reject almost every sampled design, laxer ones would pass servos that hang in air.
 
 Shares are measured on a 1 mm lattice of points inside each box against the parts as they
@@ -52,6 +55,7 @@ from backend.fabrication._hardware import (
     h101_boxes,
     h101_insert_block,
     servo_box,
+    servo_pocket,
 )
 from backend.fabrication._solid import KnuckleCut, knuckle_cuts, split_sdf
 
@@ -63,8 +67,8 @@ MOUNTS = ("radial", "lateral+x", "lateral-x")
 class FitConfig:
     """Thresholds of the fit check (see the module docstring)."""
 
-    min_enclosed: float = 0.3
-    """Share of the servo body that must lie inside the parent's solid."""
+    min_enclosed: float = 0.25
+    """Share of the servo box + 2 mm wall that must lie inside the parent's solid."""
     min_backing: float = 0.3
     """Share of an insert block that must lie inside the part it is screwed to."""
     max_clash: float = 0.05
@@ -103,7 +107,7 @@ class JointMount:
     mount: str
     """``radial``, ``lateral+x`` or ``lateral-x``."""
     enclosed: float
-    """Share of the servo body inside the parent."""
+    """Share of the servo box + 2 mm wall inside the parent."""
     backing: dict[str, float]
     """Backing share of every candidate mount."""
     hinge_backing: float
@@ -155,6 +159,7 @@ class JointMount:
 
 
 def _inside_share(part: Part, cuts: list[KnuckleCut], box: Box, pitch_m: float) -> float:
+    """Share of a box's volume inside the split ``part``."""
     pts = box.sample_points(pitch_m)
     return float(np.mean(split_sdf(part, cuts, pts) < 0.0))
 
@@ -194,7 +199,7 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
         name = f"a{sf.appendage}_s{sf.index}"
         parent, child = by_name[parent_name], by_name[name]
         T = servo_frame(sf.joint_m, sf.hinge_axis_world, parent_x)
-        enclosed = _inside_share(parent, cuts, servo_box(T), cfg.sample_pitch_m)
+        enclosed = _inside_share(parent, cuts, servo_pocket(T), cfg.sample_pitch_m)
         backing = {m: _inside_share(parent, cuts, frame_boxes(T, m)[1], cfg.sample_pitch_m) for m in MOUNTS}
         # Max over the candidates in tie-break order (radial first).
         mount = max(MOUNTS, key=lambda m: (backing[m], -MOUNTS.index(m)))
@@ -215,8 +220,8 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
             jm.reasons.append(
                 FabReason(
                     "servo_not_enclosed",
-                    f"joint {name}: only {enclosed:.0%} of the servo lies inside {parent_name} "
-                    f"(needs {cfg.min_enclosed:.0%})",
+                    f"joint {name}: only {enclosed:.0%} of the servo and its 2 mm wall lie inside "
+                    f"{parent_name} (needs {cfg.min_enclosed:.0%})",
                     name,
                 )
             )

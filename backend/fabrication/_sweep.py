@@ -19,9 +19,13 @@ the sampled ones.
 A direction stops before the step that would make either part lose more than
 ``max_loss`` of its volume (measured from the rest pose, after the hardware clearance at
 rest) or break it into pieces (a second 6-connected piece of at least
-``min_piece_share`` of the largest; smaller crumbs are cleared afterwards). The last
-accepted angles are the joint limits. A direction also stops at ``max_rad``. Only the
-child is turned, not the chain beyond it (its own joints are swept on their own).
+``min_piece_share`` of the largest; smaller crumbs are cleared afterwards), or that
+would let the hardware go loose (``hold``: the fit check's criteria measured on the
+lattices, i.e. the servo box + wall still at least ``min_enclosed`` in the parent and both
+insert blocks at least ``min_backing`` in material; a wide child turning about its hinge
+otherwise eats the parent's walls beside the servo). The last accepted angles are the
+joint limits. A direction also stops at ``max_rad``. Only the child is turned, not the
+chain beyond it (its own joints are swept on their own).
 """
 
 from __future__ import annotations
@@ -30,8 +34,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from backend.fabrication._hardware import CAVITY_CLEARANCE_M, Box
-from backend.fabrication._mount import JointMount
+from backend.fabrication._hardware import CAVITY_CLEARANCE_M, Box, servo_pocket
+from backend.fabrication._mount import FitConfig, JointMount
 from backend.fabrication._solid import PartField
 
 
@@ -49,6 +53,12 @@ class SweepConfig:
     """A piece at least this share of the largest counts as a split (smaller: a crumb)."""
     clearance_m: float = CAVITY_CLEARANCE_M
     """Gap kept between moving and static material on top of the step margin."""
+    min_enclosed: float = FitConfig.min_enclosed
+    """The fit check's servo enclosure, kept through the sweep (see module docstring)."""
+    min_backing: float = FitConfig.min_backing
+    """The fit check's insert-block backing, kept through the sweep."""
+    hold_pitch_m: float = 0.0015
+    """Pitch of the points that measure enclosure and backing during the sweep."""
 
 
 @dataclass
@@ -61,7 +71,7 @@ class SweepStep:
     """Share of the child's rest volume gone after this step (if accepted)."""
     parent_loss: float
     stop: str = ""
-    """Why a direction stopped here: ``volume``, ``split`` or empty."""
+    """Why a direction stopped here: ``volume``, ``split``, ``hold`` or empty."""
 
 
 @dataclass
@@ -73,7 +83,7 @@ class JointSweep:
     upper_rad: float
     steps: list[SweepStep] = field(default_factory=list)
     stop_lower: str = ""
-    """Why the − direction stopped: ``volume``, ``split``, ``max`` (reached ``max_rad``)."""
+    """Why the − direction stopped: ``volume``, ``split``, ``hold``, ``max`` (reached ``max_rad``)."""
     stop_upper: str = ""
     child_removed_m3: float = 0.0
     parent_removed_m3: float = 0.0
@@ -177,6 +187,19 @@ def sweep_joint(
         sizes = pf.components()
         return len(sizes) > 1 and sizes[1] >= cfg.min_piece_share * sizes[0]
 
+    # What holds the hardware: the servo's pocket and the frame's insert block in the
+    # parent, the hinge frame's insert block in the child.
+    servo_pts = servo_pocket(mount.T_world_servo).sample_points(cfg.hold_pitch_m)
+    frame_pts = mount.frame()[1].sample_points(cfg.hold_pitch_m)
+    hinge_pts = mount.h101_inserts().sample_points(cfg.hold_pitch_m)
+
+    def holds() -> bool:
+        return bool(
+            np.mean(parent.sample(servo_pts) < 0) >= cfg.min_enclosed
+            and np.mean(parent.sample(frame_pts) < 0) >= cfg.min_backing
+            and np.mean(child.sample(hinge_pts) < 0) >= cfg.min_backing
+        )
+
     # Rest pose: clear the hardware and keep the clearance (no step margin at angle 0).
     new_c, new_p = proposal(0.0, 0.0)
     child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
@@ -206,8 +229,11 @@ def sweep_joint(
             else:
                 child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
                 if (lost_c and split(child)) or (lost_p and split(parent)):
-                    child.field[cs.idx], parent.field[ps.idx] = old_c, old_p
                     reason = "split"
+                elif (lost_c or lost_p) and not holds():
+                    reason = "hold"
+                if reason:
+                    child.field[cs.idx], parent.field[ps.idx] = old_c, old_p
             accepted = not reason
             result.steps.append(SweepStep(theta, accepted, loss_c, loss_p, reason))
             if accepted:

@@ -32,10 +32,11 @@ def test_fat_arm_fits_radially_with_measured_shares():
     for m in mounts:
         assert m.fits and m.reasons == []
         assert m.mount == "radial" and m.family == "radial"
-        # A 4 × 4 cm section holds the 20 × 26 mm section of the servo whole, but its top
-        # 10 mm (+ half the 1 mm knuckle gap) stand beyond the joint, in the child's end:
-        # 23.5 of 34 mm are in the parent (the 1 mm sample rows give 24 of 34).
-        assert m.enclosed == pytest.approx(23.5 / 34, abs=0.6 / 34)
+        # The servo + 2.3 mm (wall and clearance) is 24.6 × 38.6 × 30.6 mm; a 4 cm round
+        # section holds its cross-section whole (corner radius 19.6 mm < 20 mm), but its top
+        # 12.3 mm (+ half the 1 mm knuckle gap) lie beyond the joint, in the child's end:
+        # 38.6 - 12.3 - 0.5 = 25.8 of 38.6 mm are in the parent.
+        assert m.enclosed == pytest.approx(25.8 / 38.6, abs=0.6 / 38.6)
         assert m.backing["radial"] > 0.95
         assert m.backing["radial"] >= max(m.backing["lateral+x"], m.backing["lateral-x"])
         assert m.hinge_backing > 0.95

@@ -51,7 +51,14 @@ def test_bar_against_a_wall_stops_where_the_hand_worked_contact_is():
     pitch = 0.001
     parent = _box_field("p", [-0.03, -0.06, -0.01], [-0.005, 0.06, 0.01], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
-    cfg = SweepConfig(step_rad=np.deg2rad(5.0), max_rad=np.deg2rad(150.0), max_loss=0.0, clearance_m=0.0)
+    cfg = SweepConfig(
+        step_rad=np.deg2rad(5.0),
+        max_rad=np.deg2rad(150.0),
+        max_loss=0.0,
+        clearance_m=0.0,
+        min_enclosed=0.0,
+        min_backing=0.0,
+    )
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.upper_rad == pytest.approx(np.deg2rad(85.0))
     assert sw.lower_rad == pytest.approx(-sw.upper_rad)  # mirror symmetric
@@ -64,7 +71,14 @@ def test_loss_budget_lets_the_sweep_carve_further_and_stops_before_the_budget():
     parent = _box_field("p", [-0.03, -0.06, -0.01], [-0.005, 0.06, 0.01], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
     v_child, v_parent = child.volume_m3, parent.volume_m3
-    cfg = SweepConfig(step_rad=np.deg2rad(5.0), max_rad=np.deg2rad(150.0), max_loss=0.2, clearance_m=0.0)
+    cfg = SweepConfig(
+        step_rad=np.deg2rad(5.0),
+        max_rad=np.deg2rad(150.0),
+        max_loss=0.2,
+        clearance_m=0.0,
+        min_enclosed=0.0,
+        min_backing=0.0,
+    )
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.upper_rad > np.deg2rad(85.0) + 1e-9  # past the no-loss limit: material was removed
     assert 0 < sw.child_removed_m3 <= 0.2 * v_child + 1e-12
@@ -82,10 +96,51 @@ def test_sweep_stops_before_a_split():
     pitch = 0.001
     parent = _box_field("p", [-0.006, 0.02, -0.05], [0.006, 0.03, 0.05], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
-    cfg = SweepConfig(step_rad=np.deg2rad(5.0), max_rad=np.deg2rad(150.0), max_loss=0.5, clearance_m=0.0)
+    cfg = SweepConfig(
+        step_rad=np.deg2rad(5.0),
+        max_rad=np.deg2rad(150.0),
+        max_loss=0.5,
+        clearance_m=0.0,
+        min_enclosed=0.0,
+        min_backing=0.0,
+    )
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.stop_upper == "split"
     assert len(child.components()) == 1 and len(parent.components()) == 1
     # The post's near edge is at atan2(20, 6) = 73°: contact comes before 90°.
     assert np.deg2rad(45.0) < sw.upper_rad < np.pi / 2
     assert sw.stop_lower == "max" and sw.lower_rad == pytest.approx(-np.deg2rad(150.0))
+
+
+def test_sweep_stops_before_the_servo_goes_loose():
+    # Parent: a 24 × 30 mm block ending 0.5 mm before the hinge (+z through the origin);
+    # its servo points back along -x. Child: a 4 cm wide block beyond the hinge. At rest the
+    # servo + wall (24.6 × 38.6 × 30.6 mm) is 25.8/38.6 * 24/24.6 * 30/30.6 = 64 % in the
+    # parent; turning, the child's corners (20 mm from the axis) eat the parent's end around
+    # the servo. Asking the parent to keep 55 %, the sweep must stop for the hold, not later.
+    from backend.fabrication._hardware import servo_pocket
+    from backend.fabrication._mount import servo_frame
+
+    pitch = 0.0015
+    parent = _box_field("p", [-0.06, -0.012, -0.015], [-0.0005, 0.012, 0.015], pitch)
+    child = _box_field("c", [0.0005, -0.02, -0.02], [0.06, 0.02, 0.02], pitch)
+    T = servo_frame(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    mount = JointMount(
+        name="a0_s0",
+        parent="p",
+        child="c",
+        joint_m=np.zeros(3),
+        axis=np.array([0.0, 0.0, 1.0]),
+        T_world_servo=T,
+        mount="radial",
+        enclosed=1.0,
+        backing={},
+        hinge_backing=1.0,
+    )
+    pocket = servo_pocket(T).sample_points(0.0015)
+    assert np.mean(parent.sample(pocket) < 0) == pytest.approx(0.64, abs=0.02)
+    sw = sweep_joint(parent, child, mount, config=SweepConfig(max_loss=0.9, min_enclosed=0.55))
+    assert sw.stop_upper == "hold" and sw.stop_lower == "hold"
+    assert 0 < sw.upper_rad < np.deg2rad(130.0)
+    assert np.mean(parent.sample(pocket) < 0) >= 0.55
+    assert {s.stop for s in sw.steps if not s.accepted} == {"hold"}
