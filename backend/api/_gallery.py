@@ -48,17 +48,24 @@ def buildable(design: Design) -> bool:
     return not build_kit(design).rejected
 
 
+BUILDABLE_CANDIDATES = 4
+"""Buildable designs drawn per appendage count; the one with the most joints is kept
+(the fit check accepts few long chains, so the first one found is often all stubs)."""
+
+
 def make_gallery(*, seed: int = GALLERY_SEED) -> list[GalleryItem]:
-    """Per appendage count 1-5: a buildable design (:func:`buildable`), then a valid one
-    with at least two joints per appendage (both with at most 14 joints)."""
+    """Per appendage count 1-5: a buildable design (:func:`buildable`; the one with the most
+    joints of :data:`BUILDABLE_CANDIDATES`), then a valid one with at least two joints per
+    appendage (both with at most 14 joints)."""
     rng = np.random.default_rng(seed)
     out = []
     for n in range(1, 6):
-        while True:
+        found: list[Design] = []
+        while len(found) < BUILDABLE_CANDIDATES:
             d = sample_design(rng, n_appendages=n)
             if d.n_joints <= MAX_GALLERY_JOINTS and buildable(d):
-                out.append(GalleryItem(id=f"a{n}-0", design=d))
-                break
+                found.append(d)
+        out.append(GalleryItem(id=f"a{n}-0", design=max(found, key=lambda d: d.n_joints)))
         while True:
             d = sample_design(rng, n_appendages=n)
             if 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS and compile_design(d, resolution=128).valid:

@@ -25,6 +25,7 @@ from frontend.studio._describe import design_parameters_md, design_summary_md, w
 from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer
 from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
+from frontend.studio._pad import pad_figure
 from frontend.studio._worker import LatestWorker
 
 if TYPE_CHECKING:
@@ -122,6 +123,7 @@ class StudioSession:
             )
             self.u_slider.on_update(self._on_pad)
             self.v_slider.on_update(self._on_pad)
+            self.pad_plot = gui.add_plotly(pad_figure(0.0, 0.0), aspect=1.6, visible=False)
             self.corner_buttons = gui.add_button_group("Set corner to current", ("A", "B", "C", "D"))
             self.corner_buttons.on_click(self._on_corner)
             self.reroll = gui.add_button_group("Randomise", ("B", "C and D", "all"))
@@ -195,7 +197,7 @@ class StudioSession:
     def _on_mode(self, ev: viser.GuiEvent) -> None:
         pad = self.mode.value.startswith("pad")
         self.t_slider.visible = not pad
-        self.u_slider.visible = self.v_slider.visible = pad
+        self.u_slider.visible = self.v_slider.visible = self.pad_plot.visible = pad
         if self._ui(ev):
             with self.lock:
                 if pad:
@@ -326,6 +328,8 @@ class StudioSession:
             self.genome_text.value = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
             if z is not None:
                 self.barcode.figure = barcode_figure(z)
+            if self.explorer is not None and self.explorer.state.mode == "pad":
+                self.pad_plot.figure = pad_figure(self.explorer.state.u, self.explorer.state.v)
             self._draw_overlays()
             self.kit.design_changed(design)
         t4 = time.perf_counter()

@@ -166,3 +166,13 @@ def test_latest_worker_drops_superseded_jobs():
     w.submit(lambda: ran.append(6))  # the worker survived the error
     assert w.wait_idle(5) and ran[-1] == 6
     w.close()
+
+
+def test_pad_figure_marks_the_corners_and_the_position():
+    from frontend.studio._pad import pad_figure
+
+    fig = pad_figure(0.25, 0.75)
+    outline, corners, marker = fig.data
+    assert list(corners.text) == ["A", "B", "C", "D"]
+    assert list(zip(corners.x, corners.y, strict=True)) == [(0, 0), (1, 0), (0, 1), (1, 1)]
+    assert (marker.x[0], marker.y[0]) == (0.25, 0.75)
