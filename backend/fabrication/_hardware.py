@@ -87,11 +87,12 @@ PLA_DENSITY_KG_M3 = 1240.0
 """Solid PLA."""
 PLA_INFILL = 0.2
 """Infill share of the slicer profile the masses assume (PrusaSlicer's default 20 %)."""
-PLA_SHELL_M = 1.36 * MM
-"""Effective solid shell (perimeters plus top and bottom layers) of that profile, fitted
-to PrusaSlicer 2.5's G-code ("total filament used [g]", 0.3 mm layers, 20 % infill) on
-eight kit parts of 6-580 cm³: the model below is within 13 % of the slicer on each part,
-a constant 60 % share was off by up to 85 % (see ``docs/fabrication.md``)."""
+PLA_SHELL_M = 1.25 * MM
+"""Effective solid shell (perimeters plus top and bottom layers) of that profile: the
+least-squares fit of ``printed_mass_kg`` to PrusaSlicer 2.5's G-code ("total filament used
+[g]", 0.3 mm layers, 20 % infill) over 24 parts (5-580 cm³) of sampled kits
+(``benchmarks/bench_kit.py --slicer``); within about 10 % of the slicer on each part,
+where a constant 60 % of solid was off by up to 80 % (``docs/fabrication.md``)."""
 
 
 def printed_mass_kg(volume_m3: float, area_m2: float) -> float:

@@ -82,8 +82,8 @@ def test_six_insert_sites_per_side_point_out_of_the_servo(mount):
 
 
 def test_printed_mass_is_shell_plus_infill_capped_at_solid():
-    # A 10 cm cube: V = 1000 cm³, A = 600 cm²: 1.24 * (0.2 * 1000 + 0.8 * 600 * 0.136) g.
-    assert printed_mass_kg(1e-3, 0.06) * 1000 == pytest.approx(1.24 * (200 + 0.8 * 600 * 0.136))
+    # A 10 cm cube: V = 1000 cm³, A = 600 cm²: 1.24 * (0.2 * 1000 + 0.8 * 600 * 0.125) g.
+    assert printed_mass_kg(1e-3, 0.06) * 1000 == pytest.approx(1.24 * (200 + 0.8 * 600 * 0.125))
     # A 2 mm plate is all shell: the solid mass.
     assert printed_mass_kg(0.1 * 0.1 * 0.002, 2 * 0.01 + 4 * 0.1 * 0.002) == pytest.approx(1240.0 * 2e-5)
     assert printed_mass_kg(-1.0, 0.0) == 0.0

@@ -23,8 +23,8 @@ def test_combine_two_point_masses_by_hand():
 def test_mesh_mass_is_the_box_formula_at_the_printed_density():
     box = trimesh.creation.box((0.01, 0.02, 0.03))
     mp = mesh_mass(box)
-    # V = 6 cm³, A = 22 cm²: shell 0.8 * 22 * 0.136 = 2.39 cm³ + infill 1.2 cm³ of PLA.
-    m = 1240.0 * (0.2 * 6e-6 + 0.8 * 22e-4 * 0.00136)
+    # V = 6 cm³, A = 22 cm²: shell 0.8 * 22 * 0.125 = 2.2 cm³ + infill 1.2 cm³ of PLA.
+    m = 1240.0 * (0.2 * 6e-6 + 0.8 * 22e-4 * 0.00125)
     assert mp.mass_kg == pytest.approx(m)
     np.testing.assert_allclose(
         mp.inertia_kg_m2,
