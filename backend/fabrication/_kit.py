@@ -418,9 +418,16 @@ def _readme(kit: Kit) -> str:
         "1. Press 12 M3 heat-set inserts per servo into the holes with a soldering iron at about "
         "220 °C: six behind each servo's frame (in the parent part), six behind each hinge frame "
         "(in the child part).",
-        f"2. Fit each servo's parent-side frame: FPX330-S102 base frame (radial) for joints "
-        f"{', '.join(radial) or 'none'}; FPX330-S101 side frame (lateral) for joints "
-        f"{', '.join(lateral) or 'none'}.",
+        "2. Fit each servo's parent-side frame: "
+        + "; ".join(
+            f"{frame} for joints {', '.join(names)}"
+            for frame, names in (
+                ("FPX330-S102 base frame (radial)", radial),
+                ("FPX330-S101 side frame (lateral)", lateral),
+            )
+            if names
+        )
+        + ".",
         "3. Seat each servo in its parent part's cavity (horn on the hinge) and screw the frame to "
         "the inserts.",
         "4. Fit the FPX330-H101 hinge frame to the horn and idler, set the servo to its centre "
