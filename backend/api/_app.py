@@ -274,11 +274,8 @@ def view_glb(view: DesignView) -> bytes:
 
 
 def _reason_text(reasons: Any) -> list[str]:
-    out = []
-    for r in reasons:
-        msg = getattr(r, "message", None) or (r.get("message") if isinstance(r, dict) else None)
-        out.append(str(msg or r))
-    return out
+    """``code: message`` of each fabrication reason (``FabReason``)."""
+    return [f"{r.code}: {r.message}" for r in reasons]
 
 
 def _entry(service: DesignService, g: Any) -> GalleryEntry:
