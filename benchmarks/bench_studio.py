@@ -120,7 +120,7 @@ def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefet
     from frontend.studio import Studio, StudioConfig
 
     studio = Studio(StudioConfig(port=0), service=_service(model, prefetch=prefetch))
-    total, parts = [], []
+    total, firsts, parts = [], [], []
     with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
         ctx = pw.chromium.launch_persistent_context(
             profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True
@@ -143,17 +143,22 @@ def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefet
             studio.service.prefetch_idle(None)
             track_s = time.perf_counter() - t0
         for t in ts:
-            n = s.updates
+            n, p = s.updates, s.previews
             t0 = time.perf_counter()
             s.set_t(t)
+            first = None
             while s.updates == n:
+                if first is None and s.previews != p:
+                    first = time.perf_counter()
                 time.sleep(0.0005)
-            total.append(1000 * (time.perf_counter() - t0))
+            done = time.perf_counter()
+            total.append(1000 * (done - t0))
+            firsts.append(1000 * ((first or done) - t0))
             parts.append(dict(s.last_timing_ms))
         ctx.close()
     studio.stop()
     studio.service.close()
-    return total, parts, track_s
+    return total, firsts, parts, track_s
 
 
 def main() -> None:
@@ -181,11 +186,17 @@ def main() -> None:
         p50, p95 = _stats(bench_api(model, a, b, ts, prefetch=prefetch))
         note = "slerp + decode + mesh (GLB)"
         print(f"{'API client (HTTP)':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | {note}", flush=True)
-        tot, parts, track_s = bench_studio(model, a, b, ts, prefetch=prefetch)
+        tot, firsts, parts, track_s = bench_studio(model, a, b, ts, prefetch=prefetch)
+        f50, f95 = _stats(firsts)
+        print(
+            f"{'studio: first frame':<22} | {strat:<20} | {f50:7.0f} | {f95:7.0f} | the exact body, or a "
+            "nearby decoded one shown while it decodes",
+            flush=True,
+        )
         p50, p95 = _stats(tot)
         split = {k: float(np.median([p[k] for p in parts])) for k in ("decode", "view", "draw")}
         print(
-            f"{'studio update path':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | median decode "
+            f"{'studio: exact body':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | median decode "
             f"{split['decode']:.0f}, compile+mesh {split['view']:.0f}, draw {split['draw']:.0f}"
             + (f"; whole 101-step track ready in {track_s:.1f} s" if prefetch else ""),
             flush=True,

@@ -101,6 +101,39 @@ class Explorer:
     def set_pad(self, u: float, v: float) -> None:
         self.state = replace(self.state, mode="pad", u=snap(u, PAD_STEP), v=snap(v, PAD_STEP))
 
+    def where(self) -> str:
+        """The position on show in words (``t = 0.35`` or ``u = 0.50, v = 0.25``)."""
+        s = self.state
+        return f"t = {s.t:.2f}" if s.mode == "slerp" else f"u = {s.u:.2f}, v = {s.v:.2f}"
+
+    def neighbours(self, *, reach: int = 5) -> list[tuple[str, np.ndarray]]:
+        """Positions up to ``reach`` slider steps away, nearest first, as ``(words, z)``
+        (computed exactly as :attr:`z` would be there, so they are cache keys)."""
+        s = self.state
+        out: list[tuple[float, str, np.ndarray]] = []
+        if s.mode == "slerp":
+            for k in range(-reach, reach + 1):
+                t = snap(s.t + k * T_STEP, T_STEP)
+                if k and t != s.t:
+                    out.append((abs(k), f"t = {t:.2f}", self.service.slerp(s.corners[0], s.corners[1], t)))
+        else:
+            r = min(reach, 2)
+            for i in range(-r, r + 1):
+                for j in range(-r, r + 1):
+                    u, v = snap(s.u + i * PAD_STEP, PAD_STEP), snap(s.v + j * PAD_STEP, PAD_STEP)
+                    if (i or j) and (u, v) != (s.u, s.v):
+                        out.append(
+                            (i * i + j * j, f"u = {u:.2f}, v = {v:.2f}", self.service.slerp4(s.corners, u, v))
+                        )
+        out.sort(key=lambda x: x[0])
+        seen: set[str] = set()
+        unique = []
+        for _, w, z in out:  # near the ends several steps snap to the same position
+            if w not in seen:
+                seen.add(w)
+                unique.append((w, z))
+        return unique
+
     def track(self, *, limit: int = 121) -> list[np.ndarray]:
         """The genomes the sliders can reach from here, nearest first (at most ``limit``):
         the whole A→B track in slerp mode, the nearest pad positions in pad mode. Each is

@@ -50,7 +50,9 @@ class StudioSession:
         self.source = ""
         """How the body on show came about, in words."""
         self.updates = 0
-        """Bodies drawn so far (tests and the benchmark wait on it)."""
+        """Exact bodies drawn so far (tests and the benchmark wait on it)."""
+        self.previews = 0
+        """Stand-in bodies drawn (a nearby decoded position while the exact one decodes)."""
         self.last_timing_ms: dict[str, float] = {}
         """Wall times of the last update: decode, compile, mesh, draw, total."""
         self.explorer: Explorer | None = None
@@ -128,14 +130,6 @@ class StudioSession:
             self.corner_buttons.on_click(self._on_corner)
             self.reroll = gui.add_button_group("Randomise", ("B", "C and D", "all"))
             self.reroll.on_click(self._on_reroll)
-        with gui.add_folder("Nudge", visible=has):
-            self.nudge_dir = gui.add_dropdown("Direction", ("random", "one dimension"))
-            self.nudge_dim = gui.add_number("Dimension", 0, min=0, max=31, step=1)
-            self.nudge_angle = gui.add_slider("Step (rad)", min=-0.6, max=0.6, step=0.01, initial_value=0.15)
-            self.nudge_button = gui.add_button("Nudge", icon=viser.Icon.ARROW_RIGHT)
-            self.nudge_button.on_click(self._on_nudge)
-            self.back_button = gui.add_button("Back", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
-            self.back_button.on_click(self._on_back)
         with gui.add_folder("Genome"):
             self.barcode_label = gui.add_markdown(
                 "Double barcode of the genome on show: upper row the positive part of each of the "
@@ -146,6 +140,14 @@ class StudioSession:
             self.genome_text = gui.add_text("Genome (JSON)", "", multiline=True)
             self.use_genome = gui.add_button("Use genome from text", disabled=not has)
             self.use_genome.on_click(self._on_use_genome)
+        with gui.add_folder("Nudge", visible=has):
+            self.nudge_dir = gui.add_dropdown("Direction", ("random", "one dimension"))
+            self.nudge_dim = gui.add_number("Dimension", 0, min=0, max=31, step=1)
+            self.nudge_angle = gui.add_slider("Step (rad)", min=-0.6, max=0.6, step=0.01, initial_value=0.15)
+            self.nudge_button = gui.add_button("Nudge", icon=viser.Icon.ARROW_RIGHT)
+            self.nudge_button.on_click(self._on_nudge)
+            self.back_button = gui.add_button("Back", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
+            self.back_button.on_click(self._on_back)
 
     def _build_inspect(self, gui: viser.GuiApi) -> None:
         self.summary = gui.add_markdown("")
@@ -290,14 +292,32 @@ class StudioSession:
             self.back_button.label = f"Back ({len(self.explorer.history)})"
 
     def refresh_genome(self) -> None:
-        """Decode the genome the walk is at and show its body (runs in the worker)."""
+        """Decode the genome the walk is at and show its body (runs in the worker).
+
+        If that position is not decoded yet but a nearby one is (the prefetcher works
+        outward from where the slider was), that body is shown at once, marked as such,
+        and replaced when the decode is done.
+        """
         t0 = time.perf_counter()
         with self.lock:
             z = self.explorer.z
-            s = self.explorer.state
+            where = self.explorer.where()
+            mode = self.explorer.state.mode
+            near = [] if self.service.cached_decode(z) is not None else self.explorer.neighbours()
+        for words, zn in near:
+            d = self.service.cached_decode(zn)
+            if d is not None and self.service.cached_view(d) is not None:
+                self._show(
+                    d,
+                    z=zn,
+                    source=f"Nearest decoded position, {words} (decoding {where} …)",
+                    t_decode=0.0,
+                    final=False,
+                )
+                break
         design = self.service.decode(z)
-        where = f"slerp A→B at t = {s.t:.2f}" if s.mode == "slerp" else f"pad at u = {s.u:.2f}, v = {s.v:.2f}"
-        self._show(design, z=z, source=f"Decoded genome: {where}", t_decode=time.perf_counter() - t0)
+        label = "slerp A→B at" if mode == "slerp" else "pad at"
+        self._show(design, z=z, source=f"Decoded genome: {label} {where}", t_decode=time.perf_counter() - t0)
 
     def open_design(self, design: Design, *, source: str) -> None:
         """Show ``design`` as it is; with a model, its genome becomes corner A."""
@@ -315,7 +335,11 @@ class StudioSession:
         """Show ``design`` as it is, with no genome."""
         self._show(design, z=None, source=source, t_decode=0.0)
 
-    def _show(self, design: Design, *, z: np.ndarray | None, source: str, t_decode: float) -> None:
+    def _show(
+        self, design: Design, *, z: np.ndarray | None, source: str, t_decode: float, final: bool = True
+    ) -> None:
+        """Draw ``design`` and describe it; ``final`` False marks a stand-in (a nearby
+        position's body shown while the exact one decodes), counted in :attr:`previews`."""
         t1 = time.perf_counter()
         view = self.service.view(design)  # compile + meshes, or a cache hit
         t3 = time.perf_counter()
@@ -339,6 +363,9 @@ class StudioSession:
             "draw": 1000 * (t4 - t3),
             "total": 1000 * (t_decode + t4 - t1),
         }
+        if not final:
+            self.previews += 1
+            return
         self.timing.content = (
             "*updated in {total:.0f} ms (decode {decode:.0f}, compile and mesh {view:.0f}, "
             "draw {draw:.0f})*".format(**self.last_timing_ms)

@@ -79,3 +79,20 @@ def test_start_from_a_design_genome(explorer, service):
     np.testing.assert_allclose(explorer.z, z / np.linalg.norm(z), atol=1e-12)
     d = service.decode(explorer.z)
     assert d.n_appendages >= 1 and service.view(d).report["geometric_valid"]
+
+
+def test_neighbours_are_the_nearby_slider_positions_as_cache_keys(explorer):
+    explorer.set_t(0.02)
+    near = explorer.neighbours(reach=3)
+    assert [w for w, _ in near] == ["t = 0.01", "t = 0.03", "t = 0.00", "t = 0.04", "t = 0.05"]
+    a, b = explorer.corner("A"), explorer.corner("B")
+    np.testing.assert_array_equal(near[1][1], explorer.service.slerp(a, b, 0.03))
+    explorer.set_t(0.03)
+    np.testing.assert_array_equal(explorer.z, near[1][1])  # the same key the slider makes
+    assert explorer.where() == "t = 0.03"
+    explorer.set_pad(1.0, 0.5)
+    words = [w for w, _ in explorer.neighbours(reach=1)]
+    # One step away (u = 1.05 snaps back onto the current position and is left out).
+    assert set(words[:3]) == {"u = 1.00, v = 0.45", "u = 1.00, v = 0.55", "u = 0.95, v = 0.50"}
+    assert len(words) == len(set(words)) == 5
+    assert explorer.where() == "u = 1.00, v = 0.50"
