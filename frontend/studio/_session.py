@@ -54,7 +54,7 @@ class StudioSession:
         self.previews = 0
         """Stand-in bodies drawn (a nearby decoded position while the exact one decodes)."""
         self.last_timing_ms: dict[str, float] = {}
-        """Wall times of the last update: decode, compile, mesh, draw, total."""
+        """Wall times (ms) of the last update: decode, view (compile + meshes), draw, total."""
         self.explorer: Explorer | None = None
         self.genome_note = self.service.genome_detail
         if self.service.genome is not None:
@@ -285,6 +285,7 @@ class StudioSession:
     def _sync_walk_gui(self) -> None:
         s = self.explorer.state
         with self.client.atomic():
+            self.mode.value = "pad A B C D" if s.mode == "pad" else "slerp A→B"
             self.t_slider.value = s.t
             self.u_slider.value = s.u
             self.v_slider.value = s.v
@@ -306,7 +307,7 @@ class StudioSession:
             near = [] if self.service.cached_decode(z) is not None else self.explorer.neighbours()
         for words, zn in near:
             d = self.service.cached_decode(zn)
-            if d is not None and self.service.cached_view(d) is not None:
+            if d is not None and d != self.design and self.service.cached_view(d) is not None:
                 self._show(
                     d,
                     z=zn,
