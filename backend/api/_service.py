@@ -140,8 +140,8 @@ class ServiceConfig:
     step decodes on demand; the benchmark's cold rows)."""
     prefetch_batch: int = 8
     """Genomes decoded per batch by the background prefetcher: batching amortises the
-    per-token cost (8 genomes take about 2.5x one, measured), while an interactive decode
-    waits for at most one batch."""
+    per-token cost (shipped checkpoint, 1 thread: 373 ms for one, 0.83 s for 4, 1.23 s for
+    8), while an interactive decode waits for at most the batch in flight."""
     torch_threads: int = 1
     """torch intra-op threads for decoding. One is much faster than two for batch-1
     decoding on a 2-core machine that also compiles, meshes and serves (measured,
