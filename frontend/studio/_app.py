@@ -97,6 +97,6 @@ class Studio:
         the service's prefetcher if the studio made the service)."""
         self.server.stop()
         for s in list(self.sessions.values()):
-            s.close()
+            s.close(wait=True)
         if self._own_service:
             self.service.close()

@@ -345,12 +345,13 @@ class KitView:
             "genome.json", GenomeMsg(z=z.tolist()).model_dump_json().encode(), save_immediately=True
         )
 
-    def close(self, timeout_s: float = 120.0) -> None:
-        """Stop the animation and wait for a running build (it finishes into the shared
-        cache; a thread killed inside a native build at exit aborts the process)."""
+    def close(self, *, wait: bool, timeout_s: float = 120.0) -> None:
+        """Stop the animation; with ``wait``, also wait for a running build (it finishes
+        into the shared cache; a thread killed inside a native build at exit aborts the
+        process, so the studio waits when it stops, not when a tab closes)."""
         self._anim_stop.set()
         t = self._build_thread
-        if t is not None:
+        if wait and t is not None:
             t.join(timeout_s)
 
 

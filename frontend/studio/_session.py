@@ -399,6 +399,7 @@ class StudioSession:
     def _report_error(self, exc: BaseException) -> None:
         self._notify(type(exc).__name__, str(exc) or repr(exc))
 
-    def close(self) -> None:
+    def close(self, *, wait: bool = False) -> None:
+        """Stop this tab's worker and animation (``wait``: also a kit build in flight)."""
         self.worker.close()
-        self.kit.close()
+        self.kit.close(wait=wait)
