@@ -290,6 +290,10 @@ class DesignService:
             return
         self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking)
 
+    def cancel_prefetch(self) -> None:
+        """Drop the genomes still waiting to be prefetched (the batch in flight finishes)."""
+        self._prefetch.replace([], True)
+
     def close(self) -> None:
         """Stop the background prefetcher (call before the process exits)."""
         self._prefetch.close()

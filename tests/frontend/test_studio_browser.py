@@ -49,6 +49,7 @@ def genome_studio(genome_service):
     s = Studio(StudioConfig(port=0, seed=1), service=genome_service)
     yield s
     s.stop()
+    genome_service.cancel_prefetch()  # the next test should not share the CPU with this track
 
 
 def _open(page, studio: Studio, *, admitted: bool = True):
@@ -221,6 +222,6 @@ def test_the_studio_asks_for_its_token(page):
         wait_until(lambda: len(s.sessions) == 1, what="admission")
         session = next(iter(s.sessions.values()))
         wait_until(lambda: session.updates >= 1, what="the first body")
-        page.get_by_role("button", name="Next sample").wait_for(timeout=10_000)
+        page.get_by_role("button", name="Next sample").wait_for(timeout=30_000)
     finally:
         s.stop()
