@@ -282,17 +282,19 @@ class DesignService:
         """The decoded design of ``z`` if known already (never decodes)."""
         return self._decoded.peek((unit_genome(z).tobytes(), geometric_masking))
 
-    def prefetch(self, zs: np.ndarray, *, geometric_masking: bool = True) -> None:
+    def prefetch(self, zs: np.ndarray, *, geometric_masking: bool = True, owner: object = None) -> None:
         """Decode and view the genomes ``zs`` (K, 32) in the background, in that order,
         replacing any earlier prefetch. The slerp track is prefetched this way, so moving
-        the slider lands on finished bodies."""
+        the slider lands on finished bodies. ``owner`` names who asked (see
+        :meth:`cancel_prefetch`)."""
         if self.genome is None or not self.config.prefetch:
             return
-        self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking)
+        self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking, owner=owner)
 
-    def cancel_prefetch(self) -> None:
-        """Drop the genomes still waiting to be prefetched (the batch in flight finishes)."""
-        self._prefetch.replace([], True)
+    def cancel_prefetch(self, *, owner: object = None) -> None:
+        """Drop the genomes still waiting to be prefetched (the batch in flight finishes);
+        with ``owner``, only if the waiting ones are that owner's (a closing tab)."""
+        self._prefetch.cancel(owner)
 
     def close(self) -> None:
         """Stop the background prefetcher (call before the process exits)."""
@@ -368,6 +370,7 @@ class _Prefetcher:
         self._masking = True
         self._busy = False
         self._closed = False
+        self._owner: object = None
         self._thread: threading.Thread | None = None
         self.yield_to_interactive = threading.Event()
         self.done = 0
@@ -375,10 +378,17 @@ class _Prefetcher:
         self.last_error: BaseException | None = None
         """The last failure (a prefetch is a guess: failures are kept, not raised)."""
 
-    def replace(self, zs: list[np.ndarray], masking: bool) -> None:
+    def cancel(self, owner: object) -> None:
+        with self._cv:
+            if owner is None or owner is self._owner:
+                self._todo = []
+                self._cv.notify_all()
+
+    def replace(self, zs: list[np.ndarray], masking: bool, *, owner: object = None) -> None:
         with self._cv:
             if self._closed:
                 return
+            self._owner = owner
             self._todo = list(zs)
             self._masking = masking
             if self._thread is None:

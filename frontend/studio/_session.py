@@ -280,7 +280,7 @@ class StudioSession:
         if self.explorer is not None:
             with self.lock:
                 track = self.explorer.track()
-            self.service.prefetch(track)
+            self.service.prefetch(track, owner=self)
 
     def _sync_walk_gui(self) -> None:
         s = self.explorer.state
@@ -402,4 +402,5 @@ class StudioSession:
     def close(self, *, wait: bool = False) -> None:
         """Stop this tab's worker and animation (``wait``: also a kit build in flight)."""
         self.worker.close()
+        self.service.cancel_prefetch(owner=self)
         self.kit.close(wait=wait)

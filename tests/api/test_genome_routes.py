@@ -77,3 +77,15 @@ def test_service_prefetch_fills_the_decode_and_view_caches(genome_service):
         d = genome_service.cached_decode(z)
         assert d == genome_service.genome.decode(unit_genome(z)[None])[0]
         assert genome_service.cached_view(d) is not None
+
+
+def test_cancelling_a_prefetch_only_drops_its_owners_work(genome_service):
+    rng = np.random.default_rng(21)
+    zs = np.stack([random_genome(rng) for _ in range(40)])
+    mine, other = object(), object()
+    genome_service.prefetch(zs, owner=mine)
+    genome_service.cancel_prefetch(owner=other)  # not the owner: nothing happens
+    assert genome_service._prefetch._todo  # still waiting
+    genome_service.cancel_prefetch(owner=mine)
+    assert genome_service.prefetch_idle(60)
+    assert sum(genome_service.cached_decode(z) is not None for z in zs) < len(zs)
