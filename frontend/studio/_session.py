@@ -125,7 +125,9 @@ class StudioSession:
             )
             self.u_slider.on_update(self._on_pad)
             self.v_slider.on_update(self._on_pad)
-            self.pad_plot = gui.add_plotly(pad_figure(0.0, 0.0), aspect=1.6, visible=False)
+            # Viser 1.1.1 lays plots out at height = aspect × width (seen in screenshots;
+            # its docstring says width/height), hence aspects below 1 for wide plots.
+            self.pad_plot = gui.add_plotly(pad_figure(0.0, 0.0), aspect=0.6, visible=False)
             self.corner_buttons = gui.add_button_group("Set corner to current", ("A", "B", "C", "D"))
             self.corner_buttons.on_click(self._on_corner)
             self.reroll = gui.add_button_group("Randomise", ("B", "C and D", "all"))
@@ -136,7 +138,7 @@ class StudioSession:
                 "32 dimensions, lower row the negative part; darker is larger.",
                 visible=has,
             )
-            self.barcode = gui.add_plotly(barcode_figure(np.zeros(32)), aspect=4.0, visible=has)
+            self.barcode = gui.add_plotly(barcode_figure(np.zeros(32)), aspect=0.3, visible=has)
             self.genome_text = gui.add_text("Genome (JSON)", "", multiline=True)
             self.use_genome = gui.add_button("Use genome from text", disabled=not has)
             self.use_genome.on_click(self._on_use_genome)
