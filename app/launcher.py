@@ -102,8 +102,7 @@ def launch(config: LaunchConfig, *, service: Any = None) -> Running:
     """Start the API thread and the studio; raise :class:`LaunchError` if either cannot."""
     import uvicorn
 
-    from backend.api import DesignService
-    from backend.api._app import create_app
+    from backend.api import DesignService, create_app
     from frontend.studio import Studio, StudioConfig
 
     check_launch(config)

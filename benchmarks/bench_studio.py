@@ -66,7 +66,7 @@ def bench_api(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch:
     import httpx2 as httpx
     import uvicorn
 
-    from backend.api._app import create_app
+    from backend.api import create_app
 
     service = _service(model, prefetch=prefetch)
     server = uvicorn.Server(

@@ -1,9 +1,32 @@
-"""The HTTP API and the service behind it (shared with the Viser studio)."""
+"""The HTTP API, its typed messages and the service behind it (shared with the studio)."""
 
+from backend.api._app import TOKEN_HEADER as TOKEN_HEADER
+from backend.api._app import create_app as create_app
+from backend.api._app import view_glb as view_glb
 from backend.api._gallery import GalleryItem as GalleryItem
 from backend.api._gallery import load_gallery as load_gallery
 from backend.api._messages import LATENT_DIM as LATENT_DIM
 from backend.api._messages import MAX_REQUEST_BYTES as MAX_REQUEST_BYTES
+from backend.api._messages import CompileRequest as CompileRequest
+from backend.api._messages import CompileResponse as CompileResponse
+from backend.api._messages import DecodeRequest as DecodeRequest
+from backend.api._messages import DecodeResponse as DecodeResponse
+from backend.api._messages import DesignReport as DesignReport
+from backend.api._messages import DesignRequest as DesignRequest
+from backend.api._messages import EncodeRequest as EncodeRequest
+from backend.api._messages import EncodeResponse as EncodeResponse
+from backend.api._messages import ErrorResponse as ErrorResponse
+from backend.api._messages import GalleryEntry as GalleryEntry
+from backend.api._messages import GalleryResponse as GalleryResponse
+from backend.api._messages import GenomeMsg as GenomeMsg
+from backend.api._messages import GraphNode as GraphNode
+from backend.api._messages import HealthResponse as HealthResponse
+from backend.api._messages import KinematicGraphMsg as KinematicGraphMsg
+from backend.api._messages import KitRequest as KitRequest
+from backend.api._messages import ReasonMsg as ReasonMsg
+from backend.api._messages import SlerpRequest as SlerpRequest
+from backend.api._messages import SlerpResponse as SlerpResponse
+from backend.api._messages import StageStatus as StageStatus
 from backend.api._messages import check_genome as check_genome
 from backend.api._service import DesignService as DesignService
 from backend.api._service import DesignView as DesignView

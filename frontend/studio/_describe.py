@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import math
 
-from backend.api import DesignView
-from backend.api._messages import DesignReport
+from backend.api import DesignReport, DesignView
 from backend.design import Design
 
 

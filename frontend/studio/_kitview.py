@@ -20,8 +20,7 @@ import trimesh
 import viser
 import viser.transforms as vtf
 
-from backend.api import FabricationUnavailableError, ViewPart
-from backend.api._messages import GenomeMsg
+from backend.api import FabricationUnavailableError, GenomeMsg, ViewPart
 from backend.design import Design
 
 if TYPE_CHECKING:

@@ -16,8 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from backend.api import DesignService, DesignView, GenomeUnavailableError
-from backend.api._messages import GenomeMsg
+from backend.api import DesignService, DesignView, GenomeMsg, GenomeUnavailableError
 from backend.design import MAX_JSON_BYTES, Design, DesignError, sample_design
 from frontend.studio._barcode import barcode_figure
 from frontend.studio._body import BodyView

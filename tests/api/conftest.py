@@ -5,8 +5,7 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api import DesignService, ServiceConfig
-from backend.api._app import create_app
+from backend.api import DesignService, ServiceConfig, create_app
 
 
 @pytest.fixture(scope="session")

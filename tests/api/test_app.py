@@ -10,8 +10,7 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from backend.api import MAX_REQUEST_BYTES, DesignService, ServiceConfig, load_gallery
-from backend.api._app import create_app
+from backend.api import MAX_REQUEST_BYTES, DesignService, ServiceConfig, create_app, load_gallery
 from backend.compiler import compile_design
 from tests.factories import design, segment
 

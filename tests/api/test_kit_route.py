@@ -9,8 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.cli import main
-from backend.api import DesignService, ServiceConfig, load_build_kit, load_gallery
-from backend.api._app import create_app
+from backend.api import DesignService, ServiceConfig, create_app, load_build_kit, load_gallery
 from tests.factories import design, segment
 
 

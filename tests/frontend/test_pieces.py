@@ -20,11 +20,12 @@ from frontend.studio import (
     graph_segments,
     grid_box_segments,
     nudge,
+    pose_about_hinge,
+    snap,
     surface_voxels,
+    sweep_profile,
+    walk_line_md,
 )
-from frontend.studio._describe import walk_line_md
-from frontend.studio._explorer import snap
-from frontend.studio._kitview import pose_about_hinge, sweep_profile
 from tests.factories import design, segment
 
 
@@ -169,7 +170,7 @@ def test_latest_worker_drops_superseded_jobs():
 
 
 def test_pad_figure_marks_the_corners_and_the_position():
-    from frontend.studio._pad import pad_figure
+    from frontend.studio import pad_figure
 
     fig = pad_figure(0.25, 0.75)
     outline, corners, marker = fig.data
