@@ -20,10 +20,10 @@ A direction stops before the step that would make either part lose more than
 ``max_loss`` of its volume (measured from the rest pose, after the hardware clearance at
 rest) or break it into pieces (a second 6-connected piece of at least
 ``min_piece_share`` of the largest; smaller crumbs are cleared afterwards), or that
-would let the hardware go loose (``hold``: the fit check's criteria measured on the
-lattices, i.e. the servo box + wall still at least ``min_enclosed`` in the parent and both
-insert blocks at least ``min_backing`` in material; a wide child turning about its hinge
-otherwise eats the parent's walls beside the servo). The last accepted angles are the
+would let the hardware go loose (``hold``: the sweep may lower the fit check's shares, the servo
+box + wall in the parent and the two insert blocks in material, by no more than the
+margin the fit check found above ``min_enclosed`` / ``min_backing``; a wide child turning
+about its hinge otherwise eats the parent's walls beside the servo). The last accepted angles are the
 joint limits. A direction also stops at ``max_rad``. Only the child is turned, not the
 chain beyond it (its own joints are swept on their own).
 """
@@ -183,9 +183,9 @@ def sweep_joint(
             new_p = np.maximum(old_p, (cfg.clearance_m + ps.r * margin_step - m).astype(np.float32))
         return new_c, new_p
 
-    def split(pf: PartField) -> bool:
+    def pieces(pf: PartField) -> int:
         sizes = pf.components()
-        return len(sizes) > 1 and sizes[1] >= cfg.min_piece_share * sizes[0]
+        return int(np.count_nonzero(sizes >= cfg.min_piece_share * sizes[0])) if len(sizes) else 0
 
     # What holds the hardware: the servo's pocket and the frame's insert block in the
     # parent, the hinge frame's insert block in the child.
@@ -193,17 +193,29 @@ def sweep_joint(
     frame_pts = mount.frame()[1].sample_points(cfg.hold_pitch_m)
     hinge_pts = mount.h101_inserts().sample_points(cfg.hold_pitch_m)
 
-    def holds() -> bool:
-        return bool(
-            np.mean(parent.sample(servo_pts) < 0) >= cfg.min_enclosed
-            and np.mean(parent.sample(frame_pts) < 0) >= cfg.min_backing
-            and np.mean(child.sample(hinge_pts) < 0) >= cfg.min_backing
+    def shares() -> np.ndarray:
+        return np.array(
+            [
+                np.mean(parent.sample(servo_pts) < 0),
+                np.mean(parent.sample(frame_pts) < 0),
+                np.mean(child.sample(hinge_pts) < 0),
+            ]
         )
+
+    # The sweep may spend the fit check's margin over its thresholds, no more. Bounds are
+    # taken from the lattice shares after the rest-pose clearance (whose H101 slots are part
+    # of the design), so lattice-vs-SDF differences do not count as losses.
+    fit = np.array([mount.enclosed, mount.backing.get(mount.mount, 1.0), mount.hinge_backing])
+    margin = np.maximum(fit - np.array([cfg.min_enclosed, cfg.min_backing, cfg.min_backing]), 0.0)
 
     # Rest pose: clear the hardware and keep the clearance (no step margin at angle 0).
     new_c, new_p = proposal(0.0, 0.0)
     child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
     v_child0, v_parent0 = cs.inside_cells(), ps.inside_cells()
+    bounds = shares() - margin
+    # A split is a step that adds a piece (a root whose webs leave it in two from the start
+    # is not split further by a step that only trims it).
+    base = {"child": pieces(child), "parent": pieces(parent)}
     result = JointSweep(joint=mount.name, lower_rad=0.0, upper_rad=0.0)
     if v_child0 == 0 or v_parent0 == 0:
         result.stop_lower = result.stop_upper = "volume"
@@ -228,9 +240,9 @@ def sweep_joint(
                 reason = "volume"
             else:
                 child.field[cs.idx], parent.field[ps.idx] = new_c, new_p
-                if (lost_c and split(child)) or (lost_p and split(parent)):
+                if (lost_c and pieces(child) > base["child"]) or (lost_p and pieces(parent) > base["parent"]):
                     reason = "split"
-                elif (lost_c or lost_p) and not holds():
+                elif (lost_c or lost_p) and np.any(shares() < bounds - 1e-9):
                     reason = "hold"
                 if reason:
                     child.field[cs.idx], parent.field[ps.idx] = old_c, old_p

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -117,7 +119,10 @@ def test_sweep_stops_before_the_servo_goes_loose():
     # its servo points back along -x. Child: a 4 cm wide block beyond the hinge. At rest the
     # servo + wall (24.6 × 38.6 × 30.6 mm) is 25.8/38.6 * 24/24.6 * 30/30.6 = 64 % in the
     # parent; turning, the child's corners (20 mm from the axis) eat the parent's end around
-    # the servo. Asking the parent to keep 55 %, the sweep must stop for the hold, not later.
+    # the servo. With a threshold 2 points under that, the sweep may spend only those
+    # 2 points (beyond what the rest pose clears for the hinge frame) and must stop for it.
+    import copy
+
     from backend.fabrication._hardware import servo_pocket
     from backend.fabrication._mount import servo_frame
 
@@ -125,6 +130,9 @@ def test_sweep_stops_before_the_servo_goes_loose():
     parent = _box_field("p", [-0.06, -0.012, -0.015], [-0.0005, 0.012, 0.015], pitch)
     child = _box_field("c", [0.0005, -0.02, -0.02], [0.06, 0.02, 0.02], pitch)
     T = servo_frame(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    pocket = servo_pocket(T).sample_points(0.0015)
+    rest = float(np.mean(parent.sample(pocket) < 0))
+    assert rest == pytest.approx(0.64, abs=0.02)
     mount = JointMount(
         name="a0_s0",
         parent="p",
@@ -133,14 +141,16 @@ def test_sweep_stops_before_the_servo_goes_loose():
         axis=np.array([0.0, 0.0, 1.0]),
         T_world_servo=T,
         mount="radial",
-        enclosed=1.0,
-        backing={},
+        enclosed=rest,
+        backing={"radial": 1.0},
         hinge_backing=1.0,
     )
-    pocket = servo_pocket(T).sample_points(0.0015)
-    assert np.mean(parent.sample(pocket) < 0) == pytest.approx(0.64, abs=0.02)
-    sw = sweep_joint(parent, child, mount, config=SweepConfig(max_loss=0.9, min_enclosed=0.55))
+    cfg = SweepConfig(max_loss=0.9, min_enclosed=rest - 0.02)
+    p0, c0 = copy.deepcopy(parent), copy.deepcopy(child)
+    sweep_joint(p0, c0, mount, config=dataclasses.replace(cfg, max_rad=0.0))
+    after_rest = float(np.mean(p0.sample(pocket) < 0))
+    sw = sweep_joint(parent, child, mount, config=cfg)
     assert sw.stop_upper == "hold" and sw.stop_lower == "hold"
     assert 0 < sw.upper_rad < np.deg2rad(130.0)
-    assert np.mean(parent.sample(pocket) < 0) >= 0.55
+    assert float(np.mean(parent.sample(pocket) < 0)) >= after_rest - 0.02 - 1e-9
     assert {s.stop for s in sw.steps if not s.accepted} == {"hold"}
