@@ -22,6 +22,7 @@ from backend.api._messages import GenomeMsg as GenomeMsg
 from backend.api._messages import GraphNode as GraphNode
 from backend.api._messages import HealthResponse as HealthResponse
 from backend.api._messages import KinematicGraphMsg as KinematicGraphMsg
+from backend.api._messages import KitJobMsg as KitJobMsg
 from backend.api._messages import KitRequest as KitRequest
 from backend.api._messages import ReasonMsg as ReasonMsg
 from backend.api._messages import SlerpRequest as SlerpRequest
@@ -33,6 +34,7 @@ from backend.api._service import DesignView as DesignView
 from backend.api._service import FabricationUnavailableError as FabricationUnavailableError
 from backend.api._service import GenomeModelLike as GenomeModelLike
 from backend.api._service import GenomeUnavailableError as GenomeUnavailableError
+from backend.api._service import KitJob as KitJob
 from backend.api._service import ServiceConfig as ServiceConfig
 from backend.api._service import ViewPart as ViewPart
 from backend.api._service import load_build_kit as load_build_kit

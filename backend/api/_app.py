@@ -35,7 +35,9 @@ from backend.api._messages import (
     GalleryResponse,
     HealthResponse,
     KinematicGraphMsg,
+    KitJobMsg,
     KitRequest,
+    ReasonMsg,
     SlerpRequest,
     SlerpResponse,
     StageStatus,
@@ -51,7 +53,7 @@ from backend.compiler import compile_design
 TOKEN_HEADER = "x-morpho-token"
 """Header carrying the access token (``Authorization: Bearer …`` and ``?token=`` work too)."""
 _ERRORS: dict[int | str, dict[str, Any]] = {
-    code: {"model": ErrorResponse} for code in (401, 404, 413, 422, 503)
+    code: {"model": ErrorResponse} for code in (401, 404, 409, 413, 422, 503)
 }
 
 
@@ -244,6 +246,44 @@ def create_app(
             headers={"Content-Disposition": 'attachment; filename="kit.zip"'},
         )
 
+    @app.post("/api/kits", response_model=KitJobMsg, status_code=202)
+    def start_kit(req: KitRequest) -> KitJobMsg:
+        """Start a kit build in the background; poll ``GET /api/kits/{id}`` for progress."""
+        return _job_msg(service.start_kit_job(req.design))
+
+    def _job(job_id: str) -> Any:
+        job = service.kit_job(job_id)
+        if job is None:
+            raise HTTPException(404, f"unknown kit job id {job_id!r}")
+        return job
+
+    @app.get("/api/kits/{job_id}", response_model=KitJobMsg)
+    def kit_status(job_id: str) -> KitJobMsg:
+        """State and progress of a kit build."""
+        return _job_msg(_job(job_id))
+
+    @app.get(
+        "/api/kits/{job_id}/zip",
+        response_class=Response,
+        responses={200: {"content": {"application/zip": {}}, "description": "the kit zip"}, 409: {}},
+    )
+    def kit_job_zip(job_id: str) -> Response:
+        """The finished kit's zip (409 while it builds, 422 if the design was rejected)."""
+        job = _job(job_id)
+        if job.state in ("queued", "running"):
+            raise HTTPException(409, f"kit job {job_id} is {job.state} ({job.stage or 'waiting'})")
+        if job.state == "failed":
+            raise HTTPException(422, f"kit job {job_id} failed: {job.error}")
+        if job.state == "rejected":
+            raise HTTPException(
+                422, "the design cannot be built: " + "; ".join(_reason_text(job.kit.reasons))
+            )
+        return Response(
+            job.kit.to_zip_bytes(),
+            media_type="application/zip",
+            headers={"Content-Disposition": 'attachment; filename="kit.zip"'},
+        )
+
     @app.get("/api/gallery", response_model=GalleryResponse)
     def gallery() -> GalleryResponse:
         """The shipped gallery: valid designs of each appendage count, with their genomes."""
@@ -271,6 +311,24 @@ def view_glb(view: DesignView) -> bytes:
             trimesh.Trimesh(p.vertices, p.faces, process=False), geom_name=p.name, node_name=p.name
         )
     return scene.export(file_type="glb")
+
+
+def _job_msg(job: Any) -> KitJobMsg:
+    reasons = []
+    if job.state == "rejected":
+        reasons = [
+            ReasonMsg(code=r.code, message=r.message, parts=[p for p in [r.joint] if p])
+            for r in job.kit.reasons
+        ]
+    return KitJobMsg(
+        id=job.id,
+        state=job.state,
+        stage=job.stage,
+        fraction=job.fraction,
+        reasons=reasons,
+        error=job.error,
+        zip_url=f"/api/kits/{job.id}/zip" if job.state == "done" else None,
+    )
 
 
 def _reason_text(reasons: Any) -> list[str]:

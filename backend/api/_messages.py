@@ -178,6 +178,23 @@ class KitRequest(DesignRequest):
     pass
 
 
+class KitJobMsg(_Message):
+    """A kit build started with ``POST /api/kits``."""
+
+    id: str
+    state: Literal["queued", "running", "done", "rejected", "failed"]
+    stage: str
+    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, ``carve``, ``export``)."""
+    fraction: float
+    """Progress of that stage, 0-1."""
+    reasons: list[ReasonMsg] = Field(default_factory=list)
+    """Why the design cannot be built (``rejected``)."""
+    error: str = ""
+    """What went wrong (``failed``)."""
+    zip_url: str | None = None
+    """Where the kit zip is, once ``done``."""
+
+
 class StageStatus(_Message):
     """Whether an optional stage (the genome model, fabrication) is available."""
 

@@ -135,6 +135,8 @@ class ServiceConfig:
     """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
     kit_cache_size: int = 8
     """Kits kept in memory (each holds its meshes and zip bytes)."""
+    max_kit_jobs: int = 64
+    """Kit jobs remembered by the API (the oldest are forgotten first)."""
     prefetch: bool = True
     """Decode the positions the sliders can reach in the background (off: every slider
     step decodes on demand; the benchmark's cold rows)."""
@@ -182,6 +184,22 @@ class ViewPart:
     """(F, 3) uint32 triangles, outward winding."""
 
 
+@dataclass
+class KitJob:
+    """A kit build started through the API; polled for progress, then downloaded."""
+
+    id: str
+    design: Design
+    state: str = "queued"
+    """``queued``, ``running``, ``done`` (the kit is built), ``rejected`` or ``failed``."""
+    stage: str = ""
+    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, …)."""
+    fraction: float = 0.0
+    """Progress of that stage, 0-1."""
+    kit: Any = None
+    error: str = ""
+
+
 class DesignService:
     """Decode, compile, mesh and kit designs (memoised); the one path of API and studio."""
 
@@ -207,6 +225,9 @@ class DesignService:
         self._kits: _LRU[Design, Any] = _LRU(self.config.kit_cache_size)
         self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
         self._prefetch = _Prefetcher(self)
+        self._jobs: OrderedDict[str, KitJob] = OrderedDict()
+        self._jobs_lock = threading.Lock()
+        self._job_pool: Any = None
 
     @classmethod
     def default(cls, *, model_path: str | None = None, config: ServiceConfig | None = None) -> DesignService:
@@ -297,8 +318,10 @@ class DesignService:
         self._prefetch.cancel(owner)
 
     def close(self) -> None:
-        """Stop the background prefetcher (call before the process exits)."""
+        """Stop the background prefetcher and wait for kit jobs (call before exiting)."""
         self._prefetch.close()
+        if self._job_pool is not None:
+            self._job_pool.shutdown(wait=True, cancel_futures=True)
 
     def prefetch_idle(self, timeout_s: float | None = None) -> bool:
         """Block until the prefetcher has nothing left to do; False on timeout."""
@@ -353,6 +376,39 @@ class DesignService:
             raise FabricationUnavailableError(self.fabrication_detail)
         build = self.build_kit_fn
         return self._kits.get_or_make(design, lambda: build(design, progress=progress))
+
+    def start_kit_job(self, design: Design) -> KitJob:
+        """Queue a kit build (one at a time, in a background thread) and return its job."""
+        if self.build_kit_fn is None:
+            raise FabricationUnavailableError(self.fabrication_detail)
+        import uuid
+        from concurrent.futures import ThreadPoolExecutor
+
+        job = KitJob(id=uuid.uuid4().hex, design=design)
+        with self._jobs_lock:
+            if self._job_pool is None:
+                self._job_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kit-job")
+            self._jobs[job.id] = job
+            while len(self._jobs) > self.config.max_kit_jobs:
+                self._jobs.popitem(last=False)
+        self._job_pool.submit(self._run_kit_job, job)
+        return job
+
+    def kit_job(self, job_id: str) -> KitJob | None:
+        """The job with this id, or None (unknown, or dropped as one of the oldest)."""
+        with self._jobs_lock:
+            return self._jobs.get(job_id)
+
+    def _run_kit_job(self, job: KitJob) -> None:
+        def progress(stage: str, fraction: float) -> None:
+            job.stage, job.fraction = stage, fraction
+
+        job.state = "running"
+        try:
+            job.kit = self.kit(job.design, progress=progress)
+            job.state = "rejected" if job.kit.rejected else "done"
+        except Exception as exc:  # reported through the job, not lost in a thread
+            job.error, job.state = f"{type(exc).__name__}: {exc}", "failed"
 
     def cached_kit(self, design: Design) -> Any | None:
         """The kit of ``design`` if one was built already (never builds)."""

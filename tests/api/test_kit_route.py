@@ -49,3 +49,56 @@ def test_a_design_the_fabrication_stage_rejects_is_422_with_its_reasons(kit_clie
     far = design([[segment(length_m=0.06) for _ in range(8)]])
     r = kit_client.post("/api/designs/kit", json={"design": far.to_dict()})
     assert r.status_code == 422 and "outside_grid" in r.json()["detail"]
+
+
+def _poll(client, job_id: str, *, timeout_s: float = 240.0) -> dict:
+    import time
+
+    end = time.monotonic() + timeout_s
+    seen = []
+    while time.monotonic() < end:
+        body = client.get(f"/api/kits/{job_id}").json()
+        seen.append((body["state"], body["stage"], body["fraction"]))
+        if body["state"] not in ("queued", "running"):
+            return body | {"seen": seen}
+        time.sleep(0.05)
+    raise AssertionError(f"kit job {job_id} did not finish: {seen[-3:]}")
+
+
+def test_kit_jobs_report_progress_and_give_the_same_zip():
+    # A fresh service: nothing cached, so the job really builds.
+    kit_client = TestClient(
+        create_app(DesignService(ServiceConfig(resolution=64), build_kit=load_build_kit()[0]))
+    )
+    g = next(g for g in load_gallery() if g.id == "a1-0")
+    other = design([[segment(width_m=0.01, depth_m=0.01)]])  # rejected by the fit check
+    r = kit_client.post("/api/kits", json={"design": g.design.to_dict()})
+    assert r.status_code == 202
+    first = r.json()
+    assert first["state"] in ("queued", "running") and first["zip_url"] is None
+    second = kit_client.post("/api/kits", json={"design": other.to_dict()}).json()
+    # One build at a time: the second waits, and its zip is not there yet.
+    r = kit_client.get(f"/api/kits/{second['id']}/zip")
+    assert r.status_code in (409, 422)
+    done = _poll(kit_client, first["id"])
+    assert done["state"] == "done" and done["zip_url"] == f"/api/kits/{first['id']}/zip"
+    zipped = kit_client.get(done["zip_url"])
+    assert zipped.status_code == 200
+    direct = kit_client.post("/api/designs/kit", json={"design": g.design.to_dict()})
+    assert zipped.content == direct.content
+    stages = [st for state, st, _ in done["seen"] if state == "running" and st]
+    # Progress was visible while it ran, in the fabrication stage's own stage names.
+    assert stages and set(stages) <= {"compile", "fit", "mesh", "sweep", "carve", "export"}
+    assert len(set(stages)) >= 2
+    rejected = _poll(kit_client, second["id"])
+    assert rejected["state"] == "rejected" and rejected["zip_url"] is None
+    assert rejected["reasons"] and all(x["parts"] == ["a0_s0"] for x in rejected["reasons"])
+    r = kit_client.get(f"/api/kits/{second['id']}/zip")
+    assert r.status_code == 422 and r.json()["detail"].startswith("the design cannot be built: ")
+
+
+def test_unknown_kit_job_ids_are_404(kit_client):
+    for path in ("/api/kits/0123abcd", "/api/kits/0123abcd/zip", "/api/kits/..%2F..%2Fetc"):
+        r = kit_client.get(path)
+        assert r.status_code == 404, path
+    assert kit_client.get("/api/kits/0123abcd").json()["detail"] == "unknown kit job id '0123abcd'"
