@@ -24,6 +24,7 @@ ROUTES = [
     "/api/designs/compile",
     "/api/designs/mesh",
     "/api/designs/kit",
+    "/api/kits",
 ]
 
 
