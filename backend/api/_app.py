@@ -16,9 +16,10 @@ import json
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-from fastapi import FastAPI, HTTPException, Request
+from fastapi import Depends, FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
+from fastapi.security import APIKeyHeader
 
 from backend.api._messages import (
     MAX_REQUEST_BYTES,
@@ -165,11 +166,15 @@ def create_app(
     service: DesignService, *, token: str | None = None, max_body_bytes: int = MAX_REQUEST_BYTES
 ) -> FastAPI:
     """The API over ``service``; with ``token``, every ``/api`` call must present it."""
+    # The guard middleware checks the token; this dependency only declares it in the
+    # OpenAPI schema, so that /docs offers an "Authorize" box for it.
+    deps = [Depends(APIKeyHeader(name=TOKEN_HEADER, auto_error=False))] if token is not None else []
     app = FastAPI(
         title="Morphostudio API",
         version=_version(),
         summary="Decode genomes, compile designs and download robot kits.",
         responses=_ERRORS,
+        dependencies=deps,
     )
     app.add_middleware(_Guard, token=token, max_body=max_body_bytes)
 

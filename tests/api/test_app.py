@@ -235,8 +235,11 @@ def test_token_is_checked_on_every_api_call(guarded):
     for path in ROUTES:
         assert guarded.post(path, json={}).status_code == 401, path
     assert guarded.get("/api/gallery/a1-0").status_code == 401
-    # The schema and its page stay readable (they hold no data).
-    assert guarded.get("/openapi.json").status_code == 200
+    # The schema and its page stay readable (they hold no data), and declare the token.
+    spec = guarded.get("/openapi.json")
+    assert spec.status_code == 200
+    schemes = spec.json()["components"]["securitySchemes"]
+    assert schemes == {"APIKeyHeader": {"type": "apiKey", "in": "header", "name": "x-morpho-token"}}
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
