@@ -222,7 +222,7 @@ def slicer_check(kits: list, n_parts: int) -> None:
                 ratios.append(part.pla_g / g)
                 naive.append(0.6 * solid / g)
                 print(
-                    f"| {name} | {part.volume_m3 * 1e6:.1f} | {g:.1f} | {part.pla_g:.1f} "
+                    f"| {name} | {part.volume_m3 * 1e6:.1f} | {area:.0f} | {g:.1f} | {part.pla_g:.1f} "
                     f"| {ratios[-1]:.2f} | "
                     f"{naive[-1]:.2f} |"
                 )
