@@ -8,7 +8,8 @@ Two profiles (SPEC §6):
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
   visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
-  FF 512; batch 32, 3,000 steps (what ~80 minutes on two shared cores allow).
+  FF 512; batch 32, 2,000 steps (what ~1 hour on two shared cores allowed: the shipped
+  run was planned at 3,000 and re-planned to 2,000 at step 597, see its model card).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -86,7 +87,7 @@ class TrainConfig:
 
     batch: int = 32
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 3000
+    steps: int = 2000
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""
