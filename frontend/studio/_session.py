@@ -67,7 +67,7 @@ class StudioSession:
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
         self._build_gui()
         client.camera.fov = float(np.deg2rad(45.0))
-        client.camera.position = (0.5, -0.5, 0.38)
+        client.camera.position = (0.62, -0.62, 0.48)  # the whole 0.64 m grid cube in view
         client.camera.look_at = (0.0, 0.0, 0.0)
         if self.explorer is not None:
             self.worker.submit(self.refresh_genome)
