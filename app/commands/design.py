@@ -9,43 +9,28 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from app._args import positive_int, resolution
 from app._errors import CliError
 from app._io import load_design, write_json
 from backend.compiler import compile_design, part_meshes
 from backend.design import SampleStats, sample_designs
 
 
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
-    return v
-
-
-def _resolution(text: str) -> int:
-    v = _positive(text)
-    if not 8 <= v <= 256:
-        raise argparse.ArgumentTypeError(f"resolution must be in [8, 256], got {v}")
-    return v
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sample", help="sample designs by the paper's procedure (JSON lines)")
-    p.add_argument("--n", type=_positive, required=True, help="number of designs")
+    p.add_argument("--n", type=positive_int, required=True, help="number of designs")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same designs)")
     p.add_argument("--valid-only", action="store_true", help="keep only fully valid designs")
-    p.add_argument("--resolution", type=_resolution, default=64,
-                   help="grid used for the --valid-only check (default 64)")
+    p.add_argument(
+        "--resolution", type=resolution, default=64, help="grid used for the --valid-only check (default 64)"
+    )
     p.add_argument("--out", type=Path, required=True, help="output .jsonl")
     p.set_defaults(func=_sample)
 
     c = sub.add_parser("compile", help="compile a design to voxels, kinematic graph and meshes")
     c.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
     c.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
-    c.add_argument("--resolution", type=_resolution, default=128, help="voxels per side (default 128)")
+    c.add_argument("--resolution", type=resolution, default=128, help="voxels per side (default 128)")
     c.add_argument("--mesh-pitch-mm", type=float, default=4.0, help="lattice pitch of part meshes")
     c.add_argument("--out", type=Path, required=True, help="output directory")
     c.set_defaults(func=_compile)
@@ -55,8 +40,10 @@ def _sample(args: argparse.Namespace) -> int:
     stats = SampleStats()
     accept = None
     if args.valid_only:
+
         def accept(d):
             return compile_design(d, resolution=args.resolution).valid
+
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with args.out.open("w") as fh, tqdm(total=args.n, desc="sampling", unit="design") as bar:
         for d in sample_designs(args.n, seed=args.seed, accept=accept, stats=stats):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app._args import positive_int
 from app._errors import CliError
 from app._io import load_design, write_json
 
@@ -23,16 +24,6 @@ DEFAULT_DATA = Path("data")
 """Datasets live in ``data/genome-r{resolution}`` unless ``--data`` says otherwise."""
 
 
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
-    return v
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     g = sub.add_parser("genome", help="the latent genome: data, train, encode, decode, eval")
     gs = g.add_subparsers(dest="genome_command", required=True, parser_class=type(g))
@@ -41,9 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--profile", default="cpu", help="config profile whose data settings to use")
     d.add_argument("--out", type=Path, default=None, help="dataset directory (default data/genome-rR)")
     d.add_argument(
-        "--n-train", type=_positive, default=None, help="training designs (default: the profile's)"
+        "--n-train", type=positive_int, default=None, help="training designs (default: the profile's)"
     )
-    d.add_argument("--workers", type=_positive, default=None, help="processes (default: the profile's)")
+    d.add_argument("--workers", type=positive_int, default=None, help="processes (default: the profile's)")
     d.set_defaults(func=_data)
 
     t = gs.add_parser("train", help="train a genome model (resumable)")
@@ -52,16 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--out", type=Path, required=True, help="run directory")
     t.add_argument("--resume", action="store_true", help="continue the run in --out")
     t.add_argument("--data", type=Path, default=None, help="dataset directory (built if missing)")
-    t.add_argument("--n-train", type=_positive, default=None, help="training designs")
+    t.add_argument("--n-train", type=positive_int, default=None, help="training designs")
     t.add_argument(
         "--steps",
-        type=_positive,
+        type=positive_int,
         default=None,
         help="optimizer steps of the schedule (with --resume: re-plan)",
     )
-    t.add_argument("--batch", type=_positive, default=None, help="designs per step")
+    t.add_argument("--batch", type=positive_int, default=None, help="designs per step")
     t.add_argument("--precision", choices=("fp32", "bf16"), default=None)
-    t.add_argument("--max-steps", type=_positive, default=None, help="stop this session after N steps")
+    t.add_argument("--max-steps", type=positive_int, default=None, help="stop this session after N steps")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
 
@@ -84,9 +75,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     v = gs.add_parser("eval", help="the paper's evaluation protocol (Appx. D)")
     v.add_argument("--checkpoint", type=Path, default=None, help="model file or run directory")
     v.add_argument("--data", type=Path, default=None, help="dataset directory (default data/genome-rR)")
-    v.add_argument("--n-test", type=_positive, default=2000, help="test designs (default 2000)")
-    v.add_argument("--n-edit", type=_positive, default=None, help="designs for edit rho (default n-test)")
-    v.add_argument("--n-topology", type=_positive, default=None, help="topology-set designs (default all)")
+    v.add_argument("--n-test", type=positive_int, default=2000, help="test designs (default 2000)")
+    v.add_argument("--n-edit", type=positive_int, default=None, help="designs for edit rho (default n-test)")
+    v.add_argument("--n-topology", type=positive_int, default=None, help="topology-set designs (default all)")
     v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
     v.set_defaults(func=_eval)
 
