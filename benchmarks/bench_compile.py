@@ -53,7 +53,9 @@ def main() -> None:
     _run(texts[:10], 32, False, 1)  # warm imports and caches
     print(f"compile benchmark: {args.n} sampled designs, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}")
-    print(f"{'resolution':>10} | {'meshes':>6} | {'procs':>5} | {'designs/s':>9} | {'p50 ms':>7} | {'p95 ms':>7}")
+    cols = ("resolution", "meshes", "procs", "designs/s", "p50 ms", "p95 ms")
+    widths = (10, 6, 5, 9, 7, 7)
+    print(" | ".join(f"{c:>{w}}" for c, w in zip(cols, widths, strict=True)))
     print("-" * 62)
     for res in args.resolutions:
         for meshes in (False, True):
