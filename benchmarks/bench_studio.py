@@ -26,6 +26,8 @@ import time
 
 import numpy as np
 
+from frontend.headless import CHROMIUM, CHROMIUM_ARGS
+
 
 def _model(which: str):
     import torch
@@ -93,20 +95,6 @@ def bench_api(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch:
     th.join(5)
     service.close()
     return out
-
-
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless=new",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
 
 
 def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch: bool):

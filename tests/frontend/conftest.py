@@ -9,18 +9,7 @@ from collections.abc import Callable
 
 import pytest
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless=new",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from frontend.headless import CHROMIUM, CHROMIUM_ARGS
 
 
 def wait_until(predicate: Callable[[], bool], *, timeout_s: float = 30.0, what: str = "condition") -> None:
