@@ -65,12 +65,13 @@ def _compile(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out / "voxels.npz", channels=cd.channels, labels=cd.labels)
     write_json(out / "graph.json", cd.graph.to_dict())
-    write_json(out / "report.json", cd.report())
+    report = cd.report()
+    write_json(out / "report.json", report)
     parts_dir = out / "parts"
     parts_dir.mkdir(exist_ok=True)
     for name, mesh in part_meshes(cd.parts, pitch_m=args.mesh_pitch_mm / 1000).items():
         mesh.export(parts_dir / f"{name}.stl")
-    print(json.dumps({k: cd.report()[k] for k in ("valid", "topology", "n_joints", "compile_ms")}))
+    print(json.dumps({k: report[k] for k in ("valid", "topology", "n_joints", "compile_ms")}))
     for r in cd.reasons:
         print(f"  {r.code}: {r.message}")
     return 0

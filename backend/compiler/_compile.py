@@ -110,10 +110,6 @@ class CompiledDesign:
         }
 
 
-def _pair_names(parts_by_id: dict[int, Part], ids) -> tuple[str, ...]:
-    return tuple(parts_by_id[int(i)].name for i in ids)
-
-
 def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | None = None) -> CompiledDesign:
     """Compile ``design`` on a ``resolution``³ grid (or the given ``grid``)."""
     t0 = time.perf_counter()

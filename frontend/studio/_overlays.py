@@ -99,26 +99,20 @@ def draw_graph(scene: viser.SceneApi, g: KinematicGraph) -> list[viser.SceneNode
     returns the handles drawn."""
     edges, hinges = graph_segments(g)
     out: list[viser.SceneNodeHandle] = []
-    if len(edges):
-        out.append(
-            scene.add_line_segments(
-                f"{GRAPH_NODE}/edges",
-                edges.astype(np.float32),
-                colors=(30, 30, 40),
-                thickness=3.0,
-                thickness_units="screen",
+    for name, segments, colour, thickness in (
+        ("edges", edges, (30, 30, 40), 3.0),
+        ("hinges", hinges, (255, 140, 0), 4.0),
+    ):
+        if len(segments):
+            out.append(
+                scene.add_line_segments(
+                    f"{GRAPH_NODE}/{name}",
+                    segments.astype(np.float32),
+                    colors=colour,
+                    thickness=thickness,
+                    thickness_units="screen",
+                )
             )
-        )
-    if len(hinges):
-        out.append(
-            scene.add_line_segments(
-                f"{GRAPH_NODE}/hinges",
-                hinges.astype(np.float32),
-                colors=(255, 140, 0),
-                thickness=4.0,
-                thickness_units="screen",
-            )
-        )
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=JOINT_RADIUS_M)
     colours = np.array(
         [part_rgb(int(a), 0, 1) if a >= 0 else (40, 40, 50) for a in g.appendage], dtype=np.uint8

@@ -44,6 +44,18 @@ def _far_hardware_mount():
     )
 
 
+def _bare_sweep(*, max_loss: float) -> SweepConfig:
+    """5° steps up to ±150°, no clearance and no hardware-grip limits: only geometry stops it."""
+    return SweepConfig(
+        step_rad=np.deg2rad(5.0),
+        max_rad=np.deg2rad(150.0),
+        max_loss=max_loss,
+        clearance_m=0.0,
+        min_enclosed=0.0,
+        min_backing=0.0,
+    )
+
+
 def test_bar_against_a_wall_stops_where_the_hand_worked_contact_is():
     # Parent: a wall behind the hinge (x <= -5 mm, |y| <= 60 mm). Child: a bar along +x,
     # x in 5..50 mm, |y| <= 5 mm. Turning +t about +z, its corner (50, 5) mm is the first to
@@ -53,14 +65,7 @@ def test_bar_against_a_wall_stops_where_the_hand_worked_contact_is():
     pitch = 0.001
     parent = _box_field("p", [-0.03, -0.06, -0.01], [-0.005, 0.06, 0.01], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
-    cfg = SweepConfig(
-        step_rad=np.deg2rad(5.0),
-        max_rad=np.deg2rad(150.0),
-        max_loss=0.0,
-        clearance_m=0.0,
-        min_enclosed=0.0,
-        min_backing=0.0,
-    )
+    cfg = _bare_sweep(max_loss=0.0)
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.upper_rad == pytest.approx(np.deg2rad(85.0))
     assert sw.lower_rad == pytest.approx(-sw.upper_rad)  # mirror symmetric
@@ -73,14 +78,7 @@ def test_loss_budget_lets_the_sweep_carve_further_and_stops_before_the_budget():
     parent = _box_field("p", [-0.03, -0.06, -0.01], [-0.005, 0.06, 0.01], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
     v_child, v_parent = child.volume_m3, parent.volume_m3
-    cfg = SweepConfig(
-        step_rad=np.deg2rad(5.0),
-        max_rad=np.deg2rad(150.0),
-        max_loss=0.2,
-        clearance_m=0.0,
-        min_enclosed=0.0,
-        min_backing=0.0,
-    )
+    cfg = _bare_sweep(max_loss=0.2)
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.upper_rad > np.deg2rad(85.0) + 1e-9  # past the no-loss limit: material was removed
     assert 0 < sw.child_removed_m3 <= 0.2 * v_child + 1e-12
@@ -98,14 +96,7 @@ def test_sweep_stops_before_a_split():
     pitch = 0.001
     parent = _box_field("p", [-0.006, 0.02, -0.05], [0.006, 0.03, 0.05], pitch)
     child = _box_field("c", [0.005, -0.005, -0.01], [0.05, 0.005, 0.01], pitch)
-    cfg = SweepConfig(
-        step_rad=np.deg2rad(5.0),
-        max_rad=np.deg2rad(150.0),
-        max_loss=0.5,
-        clearance_m=0.0,
-        min_enclosed=0.0,
-        min_backing=0.0,
-    )
+    cfg = _bare_sweep(max_loss=0.5)
     sw = sweep_joint(parent, child, _far_hardware_mount(), config=cfg)
     assert sw.stop_upper == "split"
     assert len(child.components()) == 1 and len(parent.components()) == 1
