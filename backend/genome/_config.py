@@ -8,8 +8,8 @@ Two profiles (SPEC §6):
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
   visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
-  FF 512; batch 32, 2,000 steps (what ~1 hour on two shared cores allowed: the shipped
-  run was planned at 3,000 and re-planned to 2,000 at step 597, see its model card).
+  FF 512; 10⁵ training designs, batch 32, 8,000 steps (~2 hours on two quiet cores), and
+  topology tokens weighted ×10 in the cross-entropy (``TrainConfig.structure_weight``).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -27,9 +27,9 @@ from typing import Any, Literal
 class DataConfig:
     """Where the designs come from and how they are voxelised."""
 
-    n_train: int = 34_000
-    """Training designs (the paper: 2M for ``paper``; ``cpu``: 34k, what 2 shared cores could
-    voxelise in the time there was; SPEC asks ~10⁵)."""
+    n_train: int = 100_000
+    """Training designs (the paper: 2M for ``paper``; ``cpu``: 10⁵ as SPEC asks, ~15 min to
+    voxelise on two cores)."""
     resolution: int = 32
     """Voxels per side of the encoder's grid."""
     oversample: int = 3
@@ -87,7 +87,7 @@ class TrainConfig:
 
     batch: int = 32
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 2000
+    steps: int = 8000
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""
@@ -103,6 +103,13 @@ class TrainConfig:
     """Weight of the NT-Xent term (0: the "w/o L_con" ablation)."""
     reconstruction_weight: float = 1.0
     """λ, the weight of the next-token cross-entropy."""
+    structure_weight: float = 1.0
+    """Weight, inside each sequence's cross-entropy mean, of the tokens that fix the
+    topology: the five spoke activations and every control position (new appendage,
+    extend or end); other tokens weigh 1. 1 is the paper's plain mean. They are ~9 % of
+    the tokens, and on a small budget the plain mean spends the gradient on continuous
+    bins the decoder cannot yet recover while the topology stays unread (measured: the
+    first cpu model, trained with 1, matched 3 % of test topologies)."""
     kl_weight: float = 1e-3
     """β of the KL term when ``latent == "vae"``."""
     latent: Literal["sphere", "euclidean", "vae"] = "sphere"
@@ -190,7 +197,9 @@ def _paper() -> GenomeConfig:
 
 
 def _cpu() -> GenomeConfig:
-    return GenomeConfig(profile="cpu")
+    # 8,000 steps ≈ 110 min on two quiet cores (42 samples/s measured); topology tokens
+    # weighted ×10 so that they carry about half of the reconstruction term.
+    return GenomeConfig(profile="cpu", train=TrainConfig(structure_weight=10.0))
 
 
 def _tiny() -> GenomeConfig:

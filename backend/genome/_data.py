@@ -167,6 +167,12 @@ def _run_jobs(jobs: list[_ShardJob], workers: int, progress: bool) -> None:
         bar.close()
 
 
+def _drop_partial_shard(train_dir: Path, n_train: int, shard_size: int) -> None:
+    """Remove the last training shard of a set of ``n_train`` designs if it is not full."""
+    if n_train % shard_size:
+        (train_dir / f"shard_{n_train // shard_size:05d}.npz").unlink(missing_ok=True)
+
+
 def build_dataset(
     root: str | Path,
     *,
@@ -186,7 +192,8 @@ def build_dataset(
     designs), ``root/topology/topo_00.npz`` … (one per :data:`TOPOLOGY_SET` entry, with
     ``n_topology_per_count`` designs per appendage count split over that count's
     topologies), and ``root/meta.json``. Existing shards are skipped, so an interrupted
-    build resumes; a ``meta.json`` that disagrees with the arguments raises ``ValueError``.
+    build resumes and a larger ``n_train`` grows the set (the designs already there stay
+    the first ones); a ``meta.json`` that disagrees in any other setting raises ``ValueError``.
     """
     root = Path(root)
     meta = {
@@ -204,9 +211,14 @@ def build_dataset(
     meta_path = root / "meta.json"
     if meta_path.exists():
         old = json.loads(meta_path.read_text())
-        if old != meta:
-            diff = sorted(k for k in meta if old.get(k) != meta[k])
+        diff = sorted(k for k in meta if old.get(k) != meta[k])
+        if diff and diff != ["n_train"]:
             raise ValueError(f"{root} holds a dataset built with other settings ({', '.join(diff)})")
+        if diff:
+            # Shard i is drawn from its own seed stream, so a different n_train reuses every
+            # full shard; only a partial last shard must be drawn again at its new size.
+            _drop_partial_shard(root / "train", int(old["n_train"]), shard_size)
+            meta_path.write_text(json.dumps(meta, indent=2))
     else:
         meta_path.write_text(json.dumps(meta, indent=2))
     jobs: list[_ShardJob] = []

@@ -30,13 +30,19 @@ def nt_xent(z1: torch.Tensor, z2: torch.Tensor, *, temperature: float = 0.5) -> 
     return F.cross_entropy(sim, target)
 
 
-def sequence_ce(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+def sequence_ce(
+    logits: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None = None
+) -> torch.Tensor:
     """Next-token cross-entropy: mean over each sequence's T real targets, then over the batch.
 
     ``logits`` (B, T, V) predict ``targets`` (B, T) (the input shifted by one); PAD
-    targets are ignored. Returns (B,) per-sequence losses.
+    targets are ignored. ``weights`` (T,) or (B, T), if given, makes each sequence's
+    mean a weighted mean ``Σ w·ce / Σ w`` over its real targets (all ones: the plain mean).
+    Returns (B,) per-sequence losses.
     """
     b, t, v = logits.shape
     ce = F.cross_entropy(logits.float().reshape(b * t, v), targets.reshape(-1), reduction="none").view(b, t)
-    real = (targets != PAD).float()
-    return (ce * real).sum(1) / real.sum(1).clamp_min(1.0)
+    w = (targets != PAD).float()
+    if weights is not None:
+        w = w * weights.float().expand(b, t)
+    return (ce * w).sum(1) / w.sum(1).clamp_min(1e-12)

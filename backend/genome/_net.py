@@ -14,7 +14,14 @@ from backend.genome._config import GenomeConfig
 from backend.genome._decoder import Decoder
 from backend.genome._encoder import Encoder
 from backend.genome._loss import nt_xent, sequence_ce
-from backend.genome._tokens import MAX_LEN, POSITION_BINS, POSITION_IS_CONTROL, VALUE_OFFSET, VOCAB_SIZE
+from backend.genome._tokens import (
+    ACTIVATION_POSITIONS,
+    MAX_LEN,
+    POSITION_BINS,
+    POSITION_IS_CONTROL,
+    VALUE_OFFSET,
+    VOCAB_SIZE,
+)
 
 EOS_TOKEN, NEW_APPENDAGE_TOKEN, EXTEND_TOKEN = 2, 3, 4
 
@@ -36,6 +43,13 @@ def position_mask() -> torch.Tensor:
     return torch.from_numpy(m)
 
 
+def structure_positions() -> torch.Tensor:
+    """(MAX_LEN,) bool: positions whose token fixes the topology (spoke activations, controls)."""
+    m = torch.from_numpy(POSITION_IS_CONTROL.copy())
+    m[list(ACTIVATION_POSITIONS)] = True
+    return m
+
+
 @dataclass
 class LossParts:
     """One step's loss and its terms (floats for logging)."""
@@ -43,8 +57,12 @@ class LossParts:
     total: torch.Tensor
     contrastive: float
     reconstruction: float
+    """The plain mean next-token cross-entropy (comparable across ``structure_weight``s;
+    ``total`` uses the weighted one)."""
     kl: float
     token_accuracy: float
+    structure_accuracy: float
+    """Accuracy on the topology tokens (:func:`structure_positions`) alone."""
 
 
 class GenomeNet(nn.Module):
@@ -58,6 +76,7 @@ class GenomeNet(nn.Module):
         self.encoder = Encoder(cfg.encoder, out=2 * d if self.vae else d)
         self.decoder = Decoder(cfg.decoder, latent_dim=d)
         self.register_buffer("pos_mask", position_mask(), persistent=False)
+        self.register_buffer("structure", structure_positions(), persistent=False)
 
     def encode_raw(self, batch: Batch) -> torch.Tensor:
         """(B, D) or (B, 2D) for the VAE (mean, log-variance): encoder output."""
@@ -106,8 +125,8 @@ class GenomeNet(nn.Module):
         assert tokens is not None
         lengths = (tokens != 0).sum(1)
         order = torch.argsort(lengths, descending=True)
-        rec_sum = torch.zeros(())
-        correct, total = 0, 0
+        rec_sum, plain_sum = torch.zeros(()), torch.zeros(())
+        correct, total, s_correct, s_total = 0, 0, 0, 0
         for part in torch.tensor_split(order, min(chunks, len(order))):
             # Widths rounded up to a multiple of 32: few distinct shapes, so the CPU
             # kernels (oneDNN) made for each shape are reused instead of rebuilt.
@@ -115,10 +134,22 @@ class GenomeNet(nn.Module):
             tk = tokens[part, :width]
             lg = self.logits(z[part], tk)
             tgt = tk[:, 1:]
-            rec_sum = rec_sum + sequence_ce(lg, tgt).sum()
+            structure = self.structure[1:width]
+            weights = None
+            if tc.structure_weight != 1.0:
+                weights = 1.0 + (tc.structure_weight - 1.0) * structure.float()
+                with torch.no_grad():
+                    plain_sum = plain_sum + sequence_ce(lg, tgt).sum()
+            seq = sequence_ce(lg, tgt, weights)
+            rec_sum = rec_sum + seq.sum()
+            if weights is None:
+                plain_sum = plain_sum + seq.detach().sum()
             real = tgt != 0
-            correct += int(((lg.argmax(-1) == tgt) & real).sum())
+            hit = (lg.argmax(-1) == tgt) & real
+            correct += int(hit.sum())
             total += int(real.sum())
+            s_correct += int((hit & structure).sum())
+            s_total += int((real & structure).sum())
         rec = rec_sum / len(order)
         total_loss = (
             tc.contrastive_weight * con + tc.reconstruction_weight * rec + tc.kl_weight * kl * self.vae
@@ -126,7 +157,8 @@ class GenomeNet(nn.Module):
         return LossParts(
             total=total_loss,
             contrastive=float(con.detach()),
-            reconstruction=float(rec.detach()),
+            reconstruction=float(plain_sum) / len(order),
             kl=float(kl.detach()),
             token_accuracy=correct / max(total, 1),
+            structure_accuracy=s_correct / max(s_total, 1),
         )

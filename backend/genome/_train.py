@@ -41,6 +41,7 @@ METRIC_FIELDS = (
     "reconstruction",
     "kl",
     "token_accuracy",
+    "structure_accuracy",
     "grad_norm",
     "samples_per_s",
     "train_seconds",
@@ -257,6 +258,7 @@ def train(
                             "reconstruction": round(parts.reconstruction, 5),
                             "kl": round(parts.kl, 5),
                             "token_accuracy": round(parts.token_accuracy, 5),
+                            "structure_accuracy": round(parts.structure_accuracy, 5),
                             "grad_norm": round(gnorm, 4),
                             "samples_per_s": round(window_n / max(window_t, 1e-9), 2),
                             "train_seconds": round(train_s, 1),
@@ -268,7 +270,9 @@ def train(
                 if bar:
                     bar.update(1)
                     bar.set_postfix(
-                        loss=f"{float(parts.total.detach()):.3f}", acc=f"{parts.token_accuracy:.3f}"
+                        loss=f"{float(parts.total.detach()):.3f}",
+                        acc=f"{parts.token_accuracy:.3f}",
+                        topo=f"{parts.structure_accuracy:.3f}",
                     )
                 if time.monotonic() - last_ck > tc.checkpoint_every_s:
                     save()

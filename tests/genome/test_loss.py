@@ -56,3 +56,18 @@ def test_sequence_ce_uniform_and_confident_by_hand():
     ce = sequence_ce(logits, targets)
     assert float(ce[0]) == pytest.approx((first + math.log(VOCAB_SIZE)) / 2, abs=1e-5)
     assert float(ce[1]) == pytest.approx(math.log(VOCAB_SIZE), abs=1e-5)
+
+
+def test_sequence_ce_weights_make_a_weighted_mean_by_hand():
+    # One sequence of two real targets and a PAD: target 0 has a logit of 10 (term `first`),
+    # target 1 is uniform (term log V). Weights (3, 1, 5): the PAD's 5 must not count, so
+    # the loss is (3·first + 1·log V) / 4.
+    logits = torch.zeros(1, 3, VOCAB_SIZE)
+    logits[0, 0, 5] = 10.0
+    targets = torch.tensor([[5, 6, PAD]])
+    first = math.log(math.exp(10.0) + VOCAB_SIZE - 1) - 10.0
+    ce = sequence_ce(logits, targets, torch.tensor([3.0, 1.0, 5.0]))
+    assert float(ce[0]) == pytest.approx((3 * first + math.log(VOCAB_SIZE)) / 4, abs=1e-5)
+    # All-ones weights are the plain mean exactly.
+    plain = sequence_ce(logits, targets)
+    assert float(sequence_ce(logits, targets, torch.ones(3))[0]) == pytest.approx(float(plain[0]), abs=1e-7)

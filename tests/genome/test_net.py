@@ -10,7 +10,7 @@ from backend.design import sample_designs
 from backend.genome import ABLATIONS, GenomeConfig, get_config
 from backend.genome._batch import collate
 from backend.genome._data import DesignSet
-from backend.genome._net import GenomeNet, position_mask
+from backend.genome._net import GenomeNet, position_mask, structure_positions
 from backend.genome._tokens import (
     EOS,
     EXTEND,
@@ -103,3 +103,28 @@ def test_config_round_trip_and_errors():
     bad["train"]["learning_rate"] = 1
     with pytest.raises(ValueError, match="learning_rate"):
         GenomeConfig.from_dict(bad)
+
+
+def test_structure_positions_are_activations_and_controls():
+    m = structure_positions()
+    assert m.shape == (MAX_LEN,)
+    # Activations at 6, 13, 20, 27, 34; a control every 13 positions from 40 (26 of them,
+    # the last one only ever holding EOS).
+    expected = [6, 13, 20, 27, 34] + list(range(40, MAX_LEN, 13))
+    assert m.nonzero().flatten().tolist() == expected
+    assert len(expected) == 5 + 26
+
+
+def test_structure_weight_changes_only_the_weighted_term(batch):
+    torch.manual_seed(0)
+    plain = GenomeNet(get_config("tiny"))
+    torch.manual_seed(0)
+    weighted = GenomeNet(get_config("tiny").replace(train={"structure_weight": 10.0}))
+    a = plain.loss(batch, torch.Generator().manual_seed(0))
+    b = weighted.loss(batch, torch.Generator().manual_seed(0))
+    # Same weights and batch: the logged plain cross-entropy and accuracies agree; only the
+    # total differs, since the topology tokens (2-3 choices) have a lower CE than the bins.
+    assert b.reconstruction == pytest.approx(a.reconstruction, abs=1e-5)
+    assert b.structure_accuracy == a.structure_accuracy
+    assert b.contrastive == pytest.approx(a.contrastive, abs=1e-6)
+    assert float(b.total.detach()) < float(a.total.detach()) - 0.1
