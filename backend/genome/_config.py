@@ -8,8 +8,10 @@ Two profiles (SPEC §6):
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
   visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
-  FF 512; 10⁵ training designs, batch 32, 8,000 steps (~2 hours on two quiet cores), and
-  topology tokens weighted ×10 in the cross-entropy (``TrainConfig.structure_weight``).
+  FF 512; 10⁵ training designs, batch 32, 8,000 steps (~2 hours on two quiet cores).
+  Beyond the paper, for counting joints on that budget: 8 rounds of message passing (the
+  paper: 3) with a sum term in the graph readout, and the topology tokens weighted ×10
+  in the cross-entropy (``TrainConfig.structure_weight``).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -55,8 +57,16 @@ class EncoderConfig:
     """Residual blocks per stage (the first one downsamples)."""
     graph_width: int = 64
     """Width of the graph network's node states and readout."""
-    graph_rounds: int = 3
-    """Rounds of message passing (mean over neighbours, both directions)."""
+    graph_rounds: int = 8
+    """Rounds of message passing (mean over neighbours, both directions). The paper: 3.
+    A node sees only nodes within this many hops, so with 3 a chain longer than ~6 looks
+    the same in its middle whatever its length; 8 lets the first segment of an appendage
+    see 8 joints down it, so the readout can tell chain lengths apart up to 8 (the cost
+    is a (26 × 26) matrix product per round, nothing beside the voxel CNN)."""
+    graph_sum_readout: bool = True
+    """Add sum / 26 over nodes to the readout's mean and max (the paper: mean and max only).
+    Mean and max are blind to how many nodes share a state, and joint counts are what
+    the topology tokens need."""
     fusion_width: int = 256
     """Width of the two fusion layers."""
     latent_dim: int = 32
@@ -188,6 +198,7 @@ def _paper() -> GenomeConfig:
             blocks_per_stage=2,
             graph_width=128,
             graph_rounds=3,
+            graph_sum_readout=False,
             fusion_width=512,
         ),
         decoder=DecoderConfig(width=384, layers=4, heads=8, ff=1536, memory=8),

@@ -69,14 +69,18 @@ class VoxelEncoder(nn.Module):
 
 class GraphEncoder(nn.Module):
     """Linear(6→g), ReLU; rounds of (mean over neighbours, Linear(2g→g), ReLU, skip);
-    readout: mean and max over nodes, Linear(2g→g)."""
+    readout: mean and max (and, if configured, sum / 26) over nodes, Linear(2g or 3g → g).
+
+    The sum term is there for counting (as in GIN): mean and max are blind to how many
+    nodes share a state, and the number of segments is what the topology tokens need."""
 
     def __init__(self, cfg: EncoderConfig) -> None:
         super().__init__()
         g = cfg.graph_width
         self.inp = nn.Linear(6, g)
         self.rounds = nn.ModuleList(nn.Linear(2 * g, g) for _ in range(cfg.graph_rounds))
-        self.readout = nn.Linear(2 * g, g)
+        self.sum_readout = cfg.graph_sum_readout
+        self.readout = nn.Linear((3 if self.sum_readout else 2) * g, g)
         self.out_width = g
 
     def forward(self, nodes: torch.Tensor, node_mask: torch.Tensor, adjacency: torch.Tensor) -> torch.Tensor:
@@ -87,10 +91,11 @@ class GraphEncoder(nn.Module):
         for lin in self.rounds:
             neigh = torch.bmm(adjacency.to(h.dtype), h) / deg.to(h.dtype)
             h = (h + F.relu(lin(torch.cat([h, neigh], dim=-1)))) * m
-        count = m.sum(1).clamp_min(1.0)
-        mean = h.sum(1) / count
+        total = h.sum(1)
+        mean = total / m.sum(1).clamp_min(1.0)
         mx = h.masked_fill(~node_mask.unsqueeze(-1), float("-inf")).amax(1)
-        return self.readout(torch.cat([mean, mx], dim=-1))
+        pooled = [mean, mx, total / node_mask.shape[1]] if self.sum_readout else [mean, mx]
+        return self.readout(torch.cat(pooled, dim=-1))
 
 
 class Encoder(nn.Module):

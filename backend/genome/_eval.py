@@ -151,6 +151,10 @@ def evaluate(
 ) -> dict:
     """All metrics of the module docstring: ``{"metrics": {key: value}, "details": {...}}``.
 
+    ``details`` adds the share of reconstructions with the original's topology (grammar
+    masking only) and the share that are valid *and* keep the topology with geometric
+    masking (the studio's and the CLI's default decoding).
+
     ``n_edit`` (default ``n_test``) and ``n_topology`` (default: the whole topology set,
     taken evenly over its shards) reduce the work when time is short; they are reported.
     """
@@ -184,8 +188,15 @@ def evaluate(
         for s in model.decode_tokens(z, geometric_masking=True, batch_size=GEOMETRIC_DECODE_BATCH)
     ]
     timings["decode_geometric_s"] = time.perf_counter() - t
-    valid_geo = float(np.mean(_geometric_valid(dec_geo)))
-    say(f"validity with geometric masking {valid_geo:.3f}")
+    valid_geo_rows = _geometric_valid(dec_geo)
+    valid_geo = float(np.mean(valid_geo_rows))
+    # What a user of encode → decode gets: a valid design with the original's topology.
+    same_topo_geo = np.array([a.topology == b.topology for a, b in zip(designs, dec_geo, strict=True)])
+    valid_same_topo_geo = float(np.mean(valid_geo_rows & same_topo_geo))
+    say(
+        f"validity with geometric masking {valid_geo:.3f}; "
+        f"valid and same topology {valid_same_topo_geo:.3f}"
+    )
 
     z_aug = model.encode_set(test, augment_seed=seed + 1)
     r1 = recall_at_1(z, z_aug)
@@ -237,6 +248,7 @@ def evaluate(
         "edit_rho_std": float(rho_ok.std()),
         "edit_rho_designs": int(len(rho_ok)),
         "topology_accuracy_reconstruction": topo_acc,
+        "valid_same_topology_geometric_masking": valid_same_topo_geo,
         "n_test": len(test),
         "n_edit": n_edit,
         "n_topology": len(topo),

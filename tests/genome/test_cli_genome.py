@@ -9,6 +9,8 @@ import pytest
 
 from app.cli import main
 from backend.design import Design, sample_designs
+from backend.genome import GenomeModel
+from backend.genome._data import load_split
 from backend.genome._eval import METRIC_KEYS
 
 
@@ -104,6 +106,14 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     # A 6-step model still decodes the grammar's appendage count from... anything: validity
     # with geometric masking is a property of the mask, not of training.
     assert metrics["validity_geometric_masking"] == 1.0
+    details = json.loads((tmp_path / "eval.details.json").read_text())
+    # Recomputed directly: with geometric masking every decoded design is valid, so the
+    # share is that of reconstructions with the original's topology.
+    model = GenomeModel.load(tiny_run)
+    test = load_split(tiny_data, "test", limit=12)
+    decoded = model.decode(model.encode_set(test), geometric_masking=True)
+    same = np.mean([a.topology == b.topology for a, b in zip(test.designs(), decoded, strict=True)])
+    assert details["valid_same_topology_geometric_masking"] == pytest.approx(float(same), abs=1e-12)
     text = capsys.readouterr().out
     assert "Ours (200k)" in text and "this model" in text
     rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])
