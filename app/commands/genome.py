@@ -70,6 +70,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--out", type=Path, default=None, help="write the design JSON here")
     c.add_argument("--no-geometric-masking", action="store_true", help="grammar masking only")
     c.add_argument("--sample", action="store_true", help="sample tokens instead of greedy decoding")
+    c.add_argument(
+        "--best-of",
+        type=positive_int,
+        default=1,
+        help="decode K candidates and keep the one whose genome is nearest to z (default 1)",
+    )
     c.set_defaults(func=_decode)
 
     v = gs.add_parser("eval", help="the paper's evaluation protocol (Appx. D)")
@@ -78,6 +84,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--n-test", type=positive_int, default=2000, help="test designs (default 2000)")
     v.add_argument("--n-edit", type=positive_int, default=None, help="designs for edit rho (default n-test)")
     v.add_argument("--n-topology", type=positive_int, default=None, help="topology-set designs (default all)")
+    v.add_argument(
+        "--best-of", type=positive_int, default=8, help="K of the best-of-K decode measure (1: skip it)"
+    )
+    v.add_argument("--n-best-of", type=positive_int, default=200, help="test designs for best-of-K")
     v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
     v.set_defaults(func=_eval)
 
@@ -214,8 +224,14 @@ def _decode(args: argparse.Namespace) -> int:
         z = _parse_z(args.z, model.latent_dim)
     else:
         z = random_genome(np.random.default_rng(args.seed))
+    if args.sample and args.best_of > 1:
+        raise CliError("--sample and --best-of pick a design in two different ways; give one of them")
     design = model.decode(
-        z[None], geometric_masking=not args.no_geometric_masking, greedy=not args.sample, seed=args.seed
+        z[None],
+        geometric_masking=not args.no_geometric_masking,
+        greedy=not args.sample,
+        seed=args.seed,
+        best_of=args.best_of,
     )[0]
     if args.out is not None:
         write_json(args.out, design.to_dict())
@@ -237,6 +253,8 @@ def _eval(args: argparse.Namespace) -> int:
             n_test=args.n_test,
             n_edit=args.n_edit,
             n_topology=args.n_topology,
+            best_of=args.best_of,
+            n_best_of=args.n_best_of,
             log=lambda m: print(m, file=sys.stderr),
         )
     except (ValueError, FileNotFoundError) as exc:

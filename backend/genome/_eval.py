@@ -146,6 +146,8 @@ def evaluate(
     n_test: int = 2000,
     n_edit: int | None = None,
     n_topology: int | None = None,
+    best_of: int = 8,
+    n_best_of: int = 200,
     seed: int = 0,
     log=None,
 ) -> dict:
@@ -157,6 +159,8 @@ def evaluate(
 
     ``n_edit`` (default ``n_test``) and ``n_topology`` (default: the whole topology set,
     taken evenly over its shards) reduce the work when time is short; they are reported.
+    ``best_of`` > 1 also measures valid-and-same-topology for ``GenomeModel.decode(...,
+    best_of=K)`` on the first ``n_best_of`` test designs (K decodes each, so a subset).
     """
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -197,6 +201,23 @@ def evaluate(
         f"validity with geometric masking {valid_geo:.3f}; "
         f"valid and same topology {valid_same_topo_geo:.3f}"
     )
+
+    best = None
+    if best_of > 1 and n_best_of > 0:
+        t = time.perf_counter()
+        nb = min(n_best_of, len(test))
+        dec_best = model.decode(z[:nb], geometric_masking=True, best_of=best_of, seed=seed)
+        ok = _geometric_valid(dec_best) & np.array(
+            [a.topology == b.topology for a, b in zip(designs[:nb], dec_best, strict=True)]
+        )
+        best = {
+            "k": best_of,
+            "n": nb,
+            "valid_same_topology": float(np.mean(ok)),
+            "greedy_on_same_designs": float(np.mean((valid_geo_rows & same_topo_geo)[:nb])),
+        }
+        timings["best_of_s"] = time.perf_counter() - t
+        say(f"best of {best_of} (first {nb}): valid and same topology {best['valid_same_topology']:.3f}")
 
     z_aug = model.encode_set(test, augment_seed=seed + 1)
     r1 = recall_at_1(z, z_aug)
@@ -249,6 +270,7 @@ def evaluate(
         "edit_rho_designs": int(len(rho_ok)),
         "topology_accuracy_reconstruction": topo_acc,
         "valid_same_topology_geometric_masking": valid_same_topo_geo,
+        "best_of": best,
         "n_test": len(test),
         "n_edit": n_edit,
         "n_topology": len(topo),

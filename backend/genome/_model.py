@@ -169,12 +169,33 @@ class GenomeModel:
         geometric_masking: bool = True,
         greedy: bool = True,
         seed: int | None = None,
+        best_of: int = 1,
     ) -> list[Design]:
         """Designs of genomes ``z`` (N, 32) or (32,) (normalised first for the sphere latent).
 
         ``geometric_masking`` keeps decoded bodies inside the grid and appendages apart;
         ``greedy`` takes the most likely token, else samples (``seed`` fixes the draw).
-        Bad genomes (wrong length, NaN, zero vector) raise ``ValueError``.
+        ``best_of`` K > 1 decodes K candidates per genome (the greedy one and K - 1 samples,
+        drawn with ``seed``, default 0, so the result is reproducible), encodes them and
+        keeps the one whose genome lies nearest to z: the decoder proposes, the encoder
+        checks. Bad genomes (wrong length, NaN, zero vector) raise ``ValueError``.
         """
-        tokens = self.decode_tokens(z, geometric_masking=geometric_masking, greedy=greedy, seed=seed)
-        return [tokens_to_design(t) for t in tokens]
+        if not isinstance(best_of, int | np.integer) or best_of < 1:
+            raise ValueError(f"best_of must be a positive integer, got {best_of!r}")
+        if best_of == 1:
+            tokens = self.decode_tokens(z, geometric_masking=geometric_masking, greedy=greedy, seed=seed)
+            return [tokens_to_design(t) for t in tokens]
+        a = check_genomes(z, dim=self.latent_dim)
+        if self.config.train.latent == "sphere":
+            a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        first = self.decode_tokens(a, geometric_masking=geometric_masking, greedy=True)
+        rest = self.decode_tokens(
+            np.repeat(a, best_of - 1, axis=0),
+            geometric_masking=geometric_masking,
+            greedy=False,
+            seed=0 if seed is None else seed,
+        ).reshape(len(a), best_of - 1, -1)
+        cands = [[tokens_to_design(first[i])] + [tokens_to_design(t) for t in rest[i]] for i in range(len(a))]
+        zc = self.encode([d for row in cands for d in row]).reshape(len(a), best_of, -1)
+        pick = np.linalg.norm(zc - a[:, None, :].astype(np.float32), axis=2).argmin(1)
+        return [row[int(k)] for row, k in zip(cands, pick, strict=True)]

@@ -44,6 +44,11 @@ def test_encode_then_decode_round_trip(tiny_run, design_file, tmp_path, capsys):
     zf = tmp_path / "z.json"
     zf.write_text(json.dumps(z))
     assert main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--sample"]) == 0
+    capsys.readouterr()
+    # --best-of prints what the library's best-of decode gives.
+    assert main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--best-of", "3"]) == 0
+    want = GenomeModel.load(tiny_run).decode(np.asarray(z), best_of=3)[0]
+    assert Design.from_json(capsys.readouterr().out).to_json() == want.to_json()
 
 
 @pytest.mark.parametrize(
@@ -80,6 +85,13 @@ def test_bad_inputs_are_one_line_exit_2(tiny_run, design_file, tmp_path, capsys)
     with pytest.raises(SystemExit) as exc:
         main(["genome", "decode", "--z", "[1]", "--seed", "2"])
     assert exc.value.code == 2
+    capsys.readouterr()
+    args = ["--seed", "1", "--checkpoint", str(tiny_run), "--sample", "--best-of", "4"]
+    rc = main(["genome", "decode", *args])
+    _one_line_error(capsys, 2, rc, "--sample and --best-of")
+    with pytest.raises(SystemExit) as exc:
+        main(["genome", "decode", "--seed", "1", "--best-of", "0"])
+    assert exc.value.code == 2
 
 
 def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, capsys):
@@ -94,6 +106,10 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
             str(tiny_data),
             "--n-test",
             "12",
+            "--best-of",
+            "3",
+            "--n-best-of",
+            "4",
             "--json",
             str(out),
         ]
@@ -112,8 +128,15 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     model = GenomeModel.load(tiny_run)
     test = load_split(tiny_data, "test", limit=12)
     decoded = model.decode(model.encode_set(test), geometric_masking=True)
-    same = np.mean([a.topology == b.topology for a, b in zip(test.designs(), decoded, strict=True)])
+    same_rows = np.array([a.topology == b.topology for a, b in zip(test.designs(), decoded, strict=True)])
+    same = same_rows.mean()
     assert details["valid_same_topology_geometric_masking"] == pytest.approx(float(same), abs=1e-12)
+    best = details["best_of"]
+    assert (best["k"], best["n"]) == (3, 4)
+    assert best["greedy_on_same_designs"] == pytest.approx(float(np.mean(same_rows[:4])), abs=1e-12)
+    picked = model.decode(model.encode_set(test)[:4], geometric_masking=True, best_of=3, seed=0)
+    want = np.mean([a.topology == b.topology for a, b in zip(test.designs()[:4], picked, strict=True)])
+    assert best["valid_same_topology"] == pytest.approx(float(want), abs=1e-12)
     text = capsys.readouterr().out
     assert "Ours (200k)" in text and "this model" in text
     rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])

@@ -46,6 +46,25 @@ def test_decode_returns_designs_and_masking_keeps_them_geometrically_valid(model
     assert [d.to_json() for d in s1] == [d.to_json() for d in s2]
 
 
+def test_best_of_keeps_the_candidate_whose_genome_is_nearest(model, designs):
+    z = model.encode(designs)
+    k = 4
+    picked = model.decode(z, geometric_masking=True, best_of=k, seed=3)
+    # The candidates by hand: the greedy decode and k - 1 samples drawn with the same seed.
+    greedy = model.decode(z, geometric_masking=True)
+    samples = model.decode(np.repeat(z, k - 1, axis=0), geometric_masking=True, greedy=False, seed=3)
+    for i, d in enumerate(picked):
+        cands = [greedy[i]] + samples[i * (k - 1) : (i + 1) * (k - 1)]
+        dist = np.linalg.norm(model.encode(cands) - z[i], axis=1)
+        assert d.to_json() == cands[int(dist.argmin())].to_json()
+        assert compile_design(d, resolution=128).geometric_valid
+    # best_of=1 is the plain greedy decode; bad values are refused.
+    assert [d.to_json() for d in model.decode(z, best_of=1)] == [d.to_json() for d in greedy]
+    for bad in (0, -2, 1.5):
+        with pytest.raises(ValueError, match="best_of must be a positive integer"):
+            model.decode(z, best_of=bad)
+
+
 @pytest.mark.parametrize(
     ("z", "match"),
     [
