@@ -52,6 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument("--batch", type=positive_int, default=None, help="designs per step")
     t.add_argument("--precision", choices=("fp32", "bf16"), default=None)
+    t.add_argument(
+        "--canonical-tokens",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="train on canonical spoke order (Design.canonical); with --resume: switch from this step",
+    )
     t.add_argument("--max-steps", type=positive_int, default=None, help="stop this session after N steps")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
@@ -141,14 +147,21 @@ def _train(args: argparse.Namespace) -> int:
         cfg = GenomeConfig.from_dict(json.loads((out / "config.json").read_text()))
         if args.steps:
             cfg = cfg.replace(train={"steps": args.steps})
+        if args.canonical_tokens is not None:
+            cfg = cfg.replace(train={"canonical_tokens": args.canonical_tokens})
     else:
         if (out / "checkpoint.pt").exists():
             raise CliError(f"{out} already holds a run; add --resume to continue it")
         cfg = _config(args.profile, args.ablation)
         changes = {
             k: v
-            for k, v in (("steps", args.steps), ("batch", args.batch), ("precision", args.precision))
-            if v
+            for k, v in (
+                ("steps", args.steps),
+                ("batch", args.batch),
+                ("precision", args.precision),
+                ("canonical_tokens", args.canonical_tokens),
+            )
+            if v is not None
         }
         if changes:
             cfg = cfg.replace(train=changes)
@@ -167,6 +180,7 @@ def _train(args: argparse.Namespace) -> int:
             max_steps=args.max_steps,
             progress=not args.no_progress,
             replan_steps=args.steps if args.resume else None,
+            canonical_tokens=args.canonical_tokens if args.resume else None,
         )
     except (ValueError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None

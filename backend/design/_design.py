@@ -190,6 +190,33 @@ class Design:
         """Segment counts per appendage, sorted from most to fewest, e.g. (3, 3, 2, 2, 2)."""
         return tuple(sorted((len(c) for c in self.appendages), reverse=True))
 
+    def canonical(self) -> Design:
+        """The same body with its spokes in canonical order: built spokes first, longest
+        appendage first (ties by azimuth), then unbuilt spokes by azimuth.
+
+        Spoke indices carry no geometry: the compiler orders feet, struts and webs by
+        azimuth, and appendage k hangs from the k-th built spoke, so permuting spokes
+        together with their appendages leaves the body as it was (tested voxel for voxel).
+        One order per body takes that arbitrary choice out of the token sequence: the
+        decoder then writes the appendages from the most segments to the fewest.
+        """
+        built = self.built_spokes
+        chain_of = dict(zip(built, self.appendages, strict=True))
+        first = sorted(built, key=lambda i: (-len(chain_of[i]), self.spokes[i].azimuth_rad, i))
+        rest = sorted(
+            (i for i in range(N_SPOKES) if i not in chain_of), key=lambda i: (self.spokes[i].azimuth_rad, i)
+        )
+        order = first + rest
+        spokes = tuple(self.spokes[i] for i in order)
+        # With no activation > 0 the one built spoke is the largest; it moves to index 0,
+        # where the rule's tie-break (lowest index) also picks it.
+        return Design(
+            hub=self.hub,
+            spokes=spokes,
+            appendages=tuple(chain_of[i] for i in first),
+            meta=dict(self.meta),
+        )
+
     @property
     def appendage_length_m(self) -> float:
         """Total length of all segments."""

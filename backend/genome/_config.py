@@ -113,6 +113,12 @@ class TrainConfig:
     """Weight of the NT-Xent term (0: the "w/o L_con" ablation)."""
     reconstruction_weight: float = 1.0
     """λ, the weight of the next-token cross-entropy."""
+    canonical_tokens: bool = False
+    """Train on the token sequences of ``Design.canonical()`` (built spokes first, the
+    appendage with the most segments first), the same bodies in one spoke order. The
+    sampler's spoke order is arbitrary and invisible in the voxels, so with it the
+    decoder must guess which spoke carries which appendage; the paper trains on the
+    sampled order (False)."""
     structure_weight: float = 1.0
     """Weight, inside each sequence's cross-entropy mean, of the tokens that fix the
     topology: the five spoke activations and every control position (new appendage,

@@ -62,15 +62,21 @@ def lr_factor(step: int, total: int, warmup_frac: float) -> float:
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, (step - w) / span)))
 
 
-def token_array(ds: DesignSet, cache: Path | None = None) -> np.ndarray:
-    """(N, MAX_LEN) uint8 token sequences of a set, cached in ``cache`` (.npy) if given."""
+def token_array(ds: DesignSet, cache: Path | None = None, *, canonical: bool = False) -> np.ndarray:
+    """(N, MAX_LEN) uint8 token sequences of a set, cached in ``cache`` (.npy) if given;
+    ``canonical`` tokenizes each design's :meth:`~backend.design.Design.canonical` form."""
     if cache is not None and cache.is_file():
         arr = np.load(cache)
         if arr.shape == (len(ds), MAX_LEN):
             return arr
     arr = np.concatenate(
         [
-            designs_to_tokens([ds.design(i) for i in range(s, min(s + 2000, len(ds)))])
+            designs_to_tokens(
+                [
+                    ds.design(i).canonical() if canonical else ds.design(i)
+                    for i in range(s, min(s + 2000, len(ds)))
+                ]
+            )
             for s in range(0, len(ds), 2000)
         ]
     ).astype(np.uint8)
@@ -126,6 +132,7 @@ def train(
     progress: bool = True,
     train_set: DesignSet | None = None,
     replan_steps: int | None = None,
+    canonical_tokens: bool | None = None,
 ) -> TrainResult:
     """Train ``cfg`` into ``out_dir`` on the ``train`` split under ``data_root``.
 
@@ -138,6 +145,10 @@ def train(
     so that it reaches zero at the new last step. Before the cosine is far along, the
     learning rate barely jumps (3,000 → 2,400 at step 400 of 300 warm-up: ×0.997 → ×0.994).
     The change is saved in ``config.json`` and the checkpoint, and logged in ``replans``.
+
+    ``canonical_tokens`` (with ``resume``) switches the training targets to (or from) the
+    canonical spoke order from the current step on; logged in ``switches`` as
+    ``[step, "canonical_tokens", old, new]``.
     """
     out = Path(out_dir)
     ck_path, cfg_path, csv_path = out / "checkpoint.pt", out / "config.json", out / "metrics.csv"
@@ -153,11 +164,19 @@ def train(
             replans = list(ck.get("replans", [])) + [[int(ck["step"]), cfg.train.steps, replan_steps]]
             cfg = cfg.replace(train={"steps": replan_steps})
             ck["replans"] = replans
-    elif replan_steps is not None:
-        raise ValueError("replan_steps needs resume=True (a new run takes its steps from the config)")
+        if canonical_tokens is not None and canonical_tokens != cfg.train.canonical_tokens:
+            ck["switches"] = list(ck.get("switches", [])) + [
+                [int(ck["step"]), "canonical_tokens", cfg.train.canonical_tokens, canonical_tokens]
+            ]
+            cfg = cfg.replace(train={"canonical_tokens": canonical_tokens})
+    elif replan_steps is not None or canonical_tokens is not None:
+        raise ValueError(
+            "replan_steps and canonical_tokens change a resumed run; a new run takes them from its config"
+        )
     elif ck_path.exists():
         raise ValueError(f"{out} already holds a run; pass resume=True (--resume) to continue it")
     replans = list(ck.get("replans", [])) if ck is not None else []
+    switches = list(ck.get("switches", [])) if ck is not None else []
     out.mkdir(parents=True, exist_ok=True)
     cfg_path.write_text(cfg.to_json() + "\n")
     tc = cfg.train
@@ -166,8 +185,9 @@ def train(
     ds = train_set if train_set is not None else load_split(data_root, "train", limit=cfg.data.n_train)
     if ds.resolution != cfg.data.resolution:
         raise ValueError(f"data is voxelised at {ds.resolution}³ but the config wants {cfg.data.resolution}³")
-    cache = None if train_set is not None else Path(data_root) / f"train_tokens_{len(ds)}.npy"
-    tokens = token_array(ds, cache)
+    suffix = "_canonical" if tc.canonical_tokens else ""
+    cache = None if train_set is not None else Path(data_root) / f"train_tokens_{len(ds)}{suffix}.npy"
+    tokens = token_array(ds, cache, canonical=tc.canonical_tokens)
     per_epoch = len(ds) // tc.batch
     if per_epoch < 1:
         raise ValueError(f"{len(ds)} designs are fewer than one batch of {tc.batch}")
@@ -202,6 +222,7 @@ def train(
                 "samples": samples,
                 "skipped": skipped,
                 "replans": replans,
+                "switches": switches,
             },
             ck_path,
         )

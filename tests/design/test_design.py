@@ -3,11 +3,12 @@
 import json
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from backend.design import Design, DesignError, sample_design
+from backend.design import Design, DesignError, sample_design, sample_designs
 from tests.factories import design, hub, segment, spoke
 
 
@@ -157,3 +158,25 @@ def test_hub_validation():
     with pytest.raises(DesignError, match=r"hub.aspect = 3.5 is out of range \[0.8, 3\]"):
         hub(aspect=3.5)
     assert math.isclose(hub(aspect=3.0).aspect, 3.0)
+
+
+def test_canonical_order_keeps_the_body_and_puts_the_longest_appendage_first():
+    from backend.compiler import compile_design
+
+    for d in sample_designs(12, seed=31):
+        c = d.canonical()
+        assert c.topology == d.topology and c.n_joints == d.n_joints
+        counts = [len(chain) for chain in c.appendages]
+        assert counts == sorted(counts, reverse=True)
+        assert c.built_spokes == tuple(range(c.n_appendages))
+        assert c.canonical() == c  # one order per body
+        assert sorted(s.azimuth_rad for s in c.spokes) == sorted(s.azimuth_rad for s in d.spokes)
+        a, b = compile_design(d, resolution=64), compile_design(c, resolution=64)
+        # Voxel for voxel the same body: occupancy, root, and each segment's voxels (segment
+        # labels are numbered in appendage order, so compare them as a set of masks).
+        np.testing.assert_array_equal(a.labels > 0, b.labels > 0)
+        np.testing.assert_array_equal(a.labels == 1, b.labels == 1)
+        masks_a = {(a.labels == v).tobytes() for v in np.unique(a.labels) if v >= 2}
+        masks_b = {(b.labels == v).tobytes() for v in np.unique(b.labels) if v >= 2}
+        assert masks_a == masks_b
+        assert a.geometric_valid == b.geometric_valid

@@ -90,5 +90,27 @@ def test_replan_moves_the_end_of_the_schedule(tiny_data, tmp_path):
     # Under the old plan (8 steps, warm-up 2, span 6) it would have been 0.5 (1 + cos(pi/3)) e-3.
     assert lrs[2] == pytest.approx(0.5 * (1 + math.cos(math.pi / 6)) * 1e-3, rel=1e-6)
     assert lrs[-1] == pytest.approx(0.0, abs=1e-12)
-    with pytest.raises(ValueError, match="needs resume"):
+    with pytest.raises(ValueError, match="change a resumed run"):
         train(cfg, tmp_path / "q", data_root=tiny_data, progress=False, replan_steps=5)
+
+
+def test_canonical_tokens_switch_at_resume_is_recorded_and_changes_the_targets(tiny_data, tmp_path):
+    from backend.genome._data import load_split
+    from backend.genome._tokens import designs_to_tokens
+    from backend.genome._train import token_array
+
+    cfg = get_config("tiny")
+    train(cfg, tmp_path / "c", data_root=tiny_data, progress=False, max_steps=2)
+    res = train(cfg, tmp_path / "c", data_root=tiny_data, progress=False, resume=True, canonical_tokens=True)
+    assert res.finished
+    ck = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=True)
+    assert ck["switches"] == [[2, "canonical_tokens", False, True]]
+    assert json.loads((tmp_path / "c" / "config.json").read_text())["train"]["canonical_tokens"] is True
+    # The targets from the switch on are the canonical designs' tokens, cached apart.
+    ds = load_split(tiny_data, "train")
+    canon = token_array(ds, tiny_data / "train_tokens_64_canonical.npy", canonical=True)
+    want = designs_to_tokens([d.canonical() for d in ds.designs()])
+    assert (canon == want).all()
+    assert (canon != token_array(ds)).any()
+    with pytest.raises(ValueError, match="change a resumed run"):
+        train(cfg, tmp_path / "d", data_root=tiny_data, progress=False, canonical_tokens=True)
