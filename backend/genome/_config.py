@@ -8,10 +8,11 @@ Two profiles (SPEC §6):
 - ``cpu``: the shipped default, sized by measurement on a 2-core CPU (``docs/genome.md``
   has the table): a 32³ grid (voxelised at 96³ and max-pooled, so 1 cm segments stay
   visible), widths 16→128, graph width 64, fusion 256; decoder 3 layers × 128, 4 heads,
-  FF 512; 10⁵ training designs, batch 32, 8,000 steps (~2 hours on two quiet cores).
-  Beyond the paper, for counting joints on that budget: 8 rounds of message passing (the
-  paper: 3) with a sum term in the graph readout, and the topology tokens weighted ×10
-  in the cross-entropy (``TrainConfig.structure_weight``).
+  FF 512; 10⁵ training designs, batch 32, 7,200 steps (~100 min on two quiet cores).
+  Beyond the paper, for reading the topology on that budget: 8 rounds of message passing
+  (the paper: 3) with a sum term in the graph readout, the topology tokens weighted ×10
+  in the cross-entropy (``TrainConfig.structure_weight``) and canonical spoke order in
+  the targets (``TrainConfig.canonical_tokens``).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -97,7 +98,7 @@ class TrainConfig:
 
     batch: int = 32
     """Designs per step N (the contrastive batch has 2N genomes)."""
-    steps: int = 8000
+    steps: int = 7200
     """Optimizer steps; the learning-rate schedule reaches zero at the last one."""
     lr: float = 1e-3
     """Peak learning rate."""
@@ -216,7 +217,7 @@ def _paper() -> GenomeConfig:
 def _cpu() -> GenomeConfig:
     # 8,000 steps ≈ 110 min on two quiet cores (42 samples/s measured); topology tokens
     # weighted ×10 so that they carry about half of the reconstruction term.
-    return GenomeConfig(profile="cpu", train=TrainConfig(structure_weight=10.0))
+    return GenomeConfig(profile="cpu", train=TrainConfig(structure_weight=10.0, canonical_tokens=True))
 
 
 def _tiny() -> GenomeConfig:

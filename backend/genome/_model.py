@@ -8,6 +8,8 @@ input, so any non-zero vector names a point on the sphere.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +68,22 @@ def generate(
             live, pick = live[still], pick[still]
         logits = decoder.step(cache, pick)
     return g.tokens.copy()
+
+
+SMALL_DECODE_BATCH = 4
+"""Batches up to this size decode on one thread: each step is ~50 tiny ops, where a second
+thread costs more in hand-offs than it saves (batch 1, shipped model, quiet 2-core machine:
+160-200 ms per design on one thread against 285-295 ms on two)."""
+
+
+@contextmanager
+def _threads(n: int) -> Iterator[None]:
+    old = torch.get_num_threads()
+    torch.set_num_threads(min(n, old))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 class GenomeModel:
@@ -149,17 +167,20 @@ class GenomeModel:
         if not greedy and gen is None:
             gen = torch.Generator().manual_seed(int(np.random.SeedSequence().entropy % 2**63))
         zt = torch.from_numpy(a.astype(np.float32))
-        parts = [
-            generate(
-                self.net.decoder,
-                zt[s : s + batch_size],
-                geometric=geometric_masking,
-                greedy=greedy,
-                generator=gen,
-                temperature=temperature,
-            )
-            for s in range(0, len(zt), batch_size)
-        ]
+        parts = []
+        for s in range(0, len(zt), batch_size):
+            rows = zt[s : s + batch_size]
+            with _threads(1 if len(rows) <= SMALL_DECODE_BATCH else torch.get_num_threads()):
+                parts.append(
+                    generate(
+                        self.net.decoder,
+                        rows,
+                        geometric=geometric_masking,
+                        greedy=greedy,
+                        generator=gen,
+                        temperature=temperature,
+                    )
+                )
         return np.concatenate(parts)
 
     def decode(

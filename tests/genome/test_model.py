@@ -95,3 +95,18 @@ def test_shipped_model_loads_without_a_path(designs):
     z = m.encode(designs[:1])
     np.testing.assert_allclose(np.linalg.norm(z, axis=1), 1.0, atol=1e-5)
     assert isinstance(m.decode(z)[0], Design)
+
+
+def test_small_batches_decode_on_one_thread_and_restore_the_setting(model, designs):
+    import torch
+
+    z = model.encode(designs)
+    old = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        out = model.decode(z[:1])
+        assert torch.get_num_threads() == 2
+        torch.set_num_threads(1)
+        assert model.decode(z[:1])[0].to_json() == out[0].to_json()
+    finally:
+        torch.set_num_threads(old)

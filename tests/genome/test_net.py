@@ -85,7 +85,7 @@ def test_paper_profile_matches_the_papers_tables():
     # Three rounds of message passing, readout mean and max (Linear 256 → 128).
     assert (cfg.encoder.graph_rounds, cfg.encoder.graph_sum_readout) == (3, False)
     assert GenomeNet(cfg).encoder.graph.readout.in_features == 256
-    assert cfg.train.structure_weight == 1.0
+    assert (cfg.train.structure_weight, cfg.train.canonical_tokens) == (1.0, False)
     d = cfg.decoder
     assert (d.width, d.layers, d.heads, d.ff, d.memory) == (384, 4, 8, 1536, 8)
     t = cfg.train
