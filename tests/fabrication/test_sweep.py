@@ -26,22 +26,27 @@ def _box_field(name, lo, hi, pitch):
     return PartField(name, origin, pitch, f.reshape(shape).astype(np.float32))
 
 
-def _far_hardware_mount():
-    """A hinge at the origin about +z whose hardware sits 1 m away (parts only)."""
-    T = np.eye(4)
-    T[:3, 3] = [1.0, 1.0, 1.0]
+def _hinge_mount(T_world_servo: np.ndarray, *, enclosed: float, backing: dict) -> JointMount:
+    """A radial mount of a hinge at the origin about +z between parts "p" and "c"."""
     return JointMount(
         name="a0_s0",
         parent="p",
         child="c",
         joint_m=np.zeros(3),
         axis=np.array([0.0, 0.0, 1.0]),
-        T_world_servo=T,
+        T_world_servo=T_world_servo,
         mount="radial",
-        enclosed=1.0,
-        backing={},
+        enclosed=enclosed,
+        backing=backing,
         hinge_backing=1.0,
     )
+
+
+def _far_hardware_mount() -> JointMount:
+    """A hinge at the origin about +z whose hardware sits 1 m away (parts only)."""
+    T = np.eye(4)
+    T[:3, 3] = [1.0, 1.0, 1.0]
+    return _hinge_mount(T, enclosed=1.0, backing={})
 
 
 def _bare_sweep(*, max_loss: float) -> SweepConfig:
@@ -124,18 +129,7 @@ def test_sweep_stops_before_the_servo_goes_loose():
     pocket = servo_pocket(T).sample_points(0.0015)
     rest = float(np.mean(parent.sample(pocket) < 0))
     assert rest == pytest.approx(0.64, abs=0.02)
-    mount = JointMount(
-        name="a0_s0",
-        parent="p",
-        child="c",
-        joint_m=np.zeros(3),
-        axis=np.array([0.0, 0.0, 1.0]),
-        T_world_servo=T,
-        mount="radial",
-        enclosed=rest,
-        backing={"radial": 1.0},
-        hinge_backing=1.0,
-    )
+    mount = _hinge_mount(T, enclosed=rest, backing={"radial": 1.0})
     cfg = SweepConfig(max_loss=0.9, min_enclosed=rest - 0.02)
     p0, c0 = copy.deepcopy(parent), copy.deepcopy(child)
     sweep_joint(p0, c0, mount, config=dataclasses.replace(cfg, max_rad=0.0))
