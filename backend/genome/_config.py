@@ -215,8 +215,7 @@ def _paper() -> GenomeConfig:
 
 
 def _cpu() -> GenomeConfig:
-    # 8,000 steps ≈ 110 min on two quiet cores (42 samples/s measured); topology tokens
-    # weighted ×10 so that they carry about half of the reconstruction term.
+    # Topology tokens weighted ×10 so that they carry about half of the reconstruction term.
     return GenomeConfig(profile="cpu", train=TrainConfig(structure_weight=10.0, canonical_tokens=True))
 
 

@@ -30,6 +30,24 @@ def nt_xent(z1: torch.Tensor, z2: torch.Tensor, *, temperature: float = 0.5) -> 
     return F.cross_entropy(sim, target)
 
 
+def token_ce(logits: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    """Per-token cross-entropy (B, T) of ``logits`` (B, T, V) against ``targets`` (B, T)."""
+    b, t, v = logits.shape
+    return F.cross_entropy(logits.float().reshape(b * t, v), targets.reshape(-1), reduction="none").view(b, t)
+
+
+def sequence_mean(
+    ce: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Per-sequence mean (B,) of per-token losses ``ce`` (B, T) over the real (non-PAD)
+    ``targets``; ``weights`` (T,) or (B, T) makes it ``Σ w·ce / Σ w`` (all ones: the plain mean)."""
+    b, t = ce.shape
+    w = (targets != PAD).float()
+    if weights is not None:
+        w = w * weights.float().expand(b, t)
+    return (ce * w).sum(1) / w.sum(1).clamp_min(1e-12)
+
+
 def sequence_ce(
     logits: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None = None
 ) -> torch.Tensor:
@@ -40,9 +58,4 @@ def sequence_ce(
     mean a weighted mean ``Σ w·ce / Σ w`` over its real targets (all ones: the plain mean).
     Returns (B,) per-sequence losses.
     """
-    b, t, v = logits.shape
-    ce = F.cross_entropy(logits.float().reshape(b * t, v), targets.reshape(-1), reduction="none").view(b, t)
-    w = (targets != PAD).float()
-    if weights is not None:
-        w = w * weights.float().expand(b, t)
-    return (ce * w).sum(1) / w.sum(1).clamp_min(1e-12)
+    return sequence_mean(token_ce(logits, targets), targets, weights)

@@ -13,7 +13,7 @@ from backend.genome._batch import Batch, augment
 from backend.genome._config import GenomeConfig
 from backend.genome._decoder import Decoder
 from backend.genome._encoder import Encoder
-from backend.genome._loss import nt_xent, sequence_ce
+from backend.genome._loss import nt_xent, sequence_mean, token_ce
 from backend.genome._tokens import (
     ACTIVATION_POSITIONS,
     MAX_LEN,
@@ -135,15 +135,12 @@ class GenomeNet(nn.Module):
             lg = self.logits(z[part], tk)
             tgt = tk[:, 1:]
             structure = self.structure[1:width]
+            ce = token_ce(lg, tgt)
             weights = None
             if tc.structure_weight != 1.0:
                 weights = 1.0 + (tc.structure_weight - 1.0) * structure.float()
-                with torch.no_grad():
-                    plain_sum = plain_sum + sequence_ce(lg, tgt).sum()
-            seq = sequence_ce(lg, tgt, weights)
-            rec_sum = rec_sum + seq.sum()
-            if weights is None:
-                plain_sum = plain_sum + seq.detach().sum()
+            rec_sum = rec_sum + sequence_mean(ce, tgt, weights).sum()
+            plain_sum = plain_sum + sequence_mean(ce.detach(), tgt).sum()
             real = tgt != 0
             hit = (lg.argmax(-1) == tgt) & real
             correct += int(hit.sum())
