@@ -135,6 +135,11 @@ def edit_rho(base: np.ndarray, edited: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _same_topology(a: list[Design], b: list[Design]) -> np.ndarray:
+    """(N,) bool: design i of ``a`` and of ``b`` have the same topology."""
+    return np.array([x.topology == y.topology for x, y in zip(a, b, strict=True)])
+
+
 def _geometric_valid(designs: list[Design]) -> np.ndarray:
     return np.array([compile_design(d, resolution=128).geometric_valid for d in designs])
 
@@ -182,7 +187,7 @@ def evaluate(
     timings["decode_s"] = time.perf_counter() - t
     app_acc = float(np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)]))
     joint_acc = float(np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)]))
-    topo_acc = float(np.mean([a.topology == b.topology for a, b in zip(designs, dec, strict=True)]))
+    topo_acc = float(np.mean(_same_topology(designs, dec)))
     valid = float(np.mean(_geometric_valid(dec)))
     say(f"reconstruction: appendages {app_acc:.3f}, joints {joint_acc:.3f}, validity {valid:.3f}")
 
@@ -195,7 +200,7 @@ def evaluate(
     valid_geo_rows = _geometric_valid(dec_geo)
     valid_geo = float(np.mean(valid_geo_rows))
     # What a user of encode → decode gets: a valid design with the original's topology.
-    same_topo_geo = np.array([a.topology == b.topology for a, b in zip(designs, dec_geo, strict=True)])
+    same_topo_geo = _same_topology(designs, dec_geo)
     valid_same_topo_geo = float(np.mean(valid_geo_rows & same_topo_geo))
     say(
         f"validity with geometric masking {valid_geo:.3f}; "
@@ -207,9 +212,7 @@ def evaluate(
         t = time.perf_counter()
         nb = min(n_best_of, len(test))
         dec_best = model.decode(z[:nb], geometric_masking=True, best_of=best_of, seed=seed)
-        ok = _geometric_valid(dec_best) & np.array(
-            [a.topology == b.topology for a, b in zip(designs[:nb], dec_best, strict=True)]
-        )
+        ok = _geometric_valid(dec_best) & _same_topology(designs[:nb], dec_best)
         best = {
             "k": best_of,
             "n": nb,

@@ -149,6 +149,13 @@ class GenomeModel:
             raise TypeError("encode expects a list of Design")
         return self.encode_set(self.voxelise(list(designs)))
 
+    def _genome_rows(self, z: np.ndarray) -> np.ndarray:
+        """Checked genomes (N, D) float64, on the sphere for the ``sphere`` latent."""
+        a = check_genomes(z, dim=self.latent_dim)
+        if self.config.train.latent == "sphere":
+            a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        return a
+
     def decode_tokens(
         self,
         z: np.ndarray,
@@ -160,9 +167,7 @@ class GenomeModel:
         temperature: float = 1.0,
     ) -> np.ndarray:
         """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,)."""
-        a = check_genomes(z, dim=self.latent_dim)
-        if self.config.train.latent == "sphere":
-            a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        a = self._genome_rows(z)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         if not greedy and gen is None:
             gen = torch.Generator().manual_seed(int(np.random.SeedSequence().entropy % 2**63))
@@ -206,9 +211,7 @@ class GenomeModel:
         if best_of == 1:
             tokens = self.decode_tokens(z, geometric_masking=geometric_masking, greedy=greedy, seed=seed)
             return [tokens_to_design(t) for t in tokens]
-        a = check_genomes(z, dim=self.latent_dim)
-        if self.config.train.latent == "sphere":
-            a = a / np.linalg.norm(a, axis=1, keepdims=True)
+        a = self._genome_rows(z)
         first = self.decode_tokens(a, geometric_masking=geometric_masking, greedy=True)
         rest = self.decode_tokens(
             np.repeat(a, best_of - 1, axis=0),
