@@ -94,6 +94,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--best-of", type=positive_int, default=8, help="K of the best-of-K decode measure (1: skip it)"
     )
     v.add_argument("--n-best-of", type=positive_int, default=200, help="test designs for best-of-K")
+    v.add_argument(
+        "--n-decoder-alone",
+        type=positive_int,
+        default=500,
+        help="test designs decoded without the topology head's plan (models with a head)",
+    )
     v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
     v.set_defaults(func=_eval)
 
@@ -269,6 +275,7 @@ def _eval(args: argparse.Namespace) -> int:
             n_topology=args.n_topology,
             best_of=args.best_of,
             n_best_of=args.n_best_of,
+            n_decoder_alone=args.n_decoder_alone,
             log=lambda m: print(m, file=sys.stderr),
         )
     except (ValueError, FileNotFoundError) as exc:

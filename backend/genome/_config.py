@@ -12,7 +12,8 @@ Two profiles (SPEC §6):
   Beyond the paper, for reading the topology on that budget: 8 rounds of message passing
   (the paper: 3) with a sum term in the graph readout, the topology tokens weighted ×10
   in the cross-entropy (``TrainConfig.structure_weight``) and canonical spoke order in
-  the targets (``TrainConfig.canonical_tokens``).
+  the targets (``TrainConfig.canonical_tokens``), and an auxiliary head that reads the
+  topology from z (``TrainConfig.topology_weight``).
 
 Ablations are flags on the same config (``latent``: ``sphere`` | ``euclidean`` | ``vae``;
 ``contrastive_weight`` 0 removes the contrastive term).
@@ -127,6 +128,14 @@ class TrainConfig:
     the tokens, and on a small budget the plain mean spends the gradient on continuous
     bins the decoder cannot yet recover while the topology stays unread (measured: the
     first cpu model, trained with 1, matched 3 % of test topologies)."""
+    topology_weight: float = 0.0
+    """Weight of an auxiliary topology term: a small head reads z and predicts each
+    canonical appendage's segment count (rank r = the r-th longest, 0 for none); its mean
+    cross-entropy over the five ranks is added with this weight. 0 (the paper) builds no
+    head. On a small budget the contrastive term alone left the topology blurred in z
+    (measured on the second cpu model: the 1-nearest test genome among 6,000 training
+    genomes had the same joint count for 36 % of test designs), so the decoder had little
+    to read it from."""
     kl_weight: float = 1e-3
     """β of the KL term when ``latent == "vae"``."""
     latent: Literal["sphere", "euclidean", "vae"] = "sphere"
@@ -216,7 +225,9 @@ def _paper() -> GenomeConfig:
 
 def _cpu() -> GenomeConfig:
     # Topology tokens weighted ×10 so that they carry about half of the reconstruction term.
-    return GenomeConfig(profile="cpu", train=TrainConfig(structure_weight=10.0, canonical_tokens=True))
+    return GenomeConfig(
+        profile="cpu", train=TrainConfig(structure_weight=10.0, canonical_tokens=True, topology_weight=1.0)
+    )
 
 
 def _tiny() -> GenomeConfig:
@@ -228,7 +239,7 @@ def _tiny() -> GenomeConfig:
             stem_width=4, stage_widths=(8, 16), blocks_per_stage=1, graph_width=16, fusion_width=32
         ),
         decoder=DecoderConfig(width=32, layers=2, heads=2, ff=64),
-        train=TrainConfig(batch=8, steps=6, log_every=1, precision="fp32", threads=1),
+        train=TrainConfig(batch=8, steps=6, log_every=1, precision="fp32", threads=1, topology_weight=1.0),
     )
 
 

@@ -153,6 +153,7 @@ def evaluate(
     n_topology: int | None = None,
     best_of: int = 8,
     n_best_of: int = 200,
+    n_decoder_alone: int = 500,
     seed: int = 0,
     log=None,
 ) -> dict:
@@ -166,6 +167,11 @@ def evaluate(
     taken evenly over its shards) reduce the work when time is short; they are reported.
     ``best_of`` > 1 also measures valid-and-same-topology for ``GenomeModel.decode(...,
     best_of=K)`` on the first ``n_best_of`` test designs (K decodes each, so a subset).
+
+    For a model with a topology head, decoding follows the head's plan (the default of
+    :meth:`GenomeModel.decode`); ``details["topology_head"]`` then gives the share of test
+    designs whose plan is their topology, and the reconstruction metrics of the decoder
+    alone (``plan_topology=False``) on the first ``n_decoder_alone`` test designs.
     """
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -202,10 +208,49 @@ def evaluate(
     # What a user of encode → decode gets: a valid design with the original's topology.
     same_topo_geo = _same_topology(designs, dec_geo)
     valid_same_topo_geo = float(np.mean(valid_geo_rows & same_topo_geo))
-    say(
-        f"validity with geometric masking {valid_geo:.3f}; "
-        f"valid and same topology {valid_same_topo_geo:.3f}"
-    )
+    say(f"validity with geometric masking {valid_geo:.3f}; valid and same topology {valid_same_topo_geo:.3f}")
+
+    head = None
+    plan = model.topology_plan(z)
+    if plan is not None:
+        t = time.perf_counter()
+        nf = min(n_decoder_alone, len(test))
+        free = [
+            tokens_to_design(s)
+            for s in model.decode_tokens(z[:nf], geometric_masking=False, plan_topology=False)
+        ]
+        free_geo = [tokens_to_design(s) for s in model.decode_tokens(z[:nf], plan_topology=False)]
+        planned = [tuple(int(n) for n in row if n) for row in plan]
+        head = {
+            "plan_accuracy": float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)])),
+            "decoder_alone": {
+                "n": nf,
+                "appendage_accuracy": float(
+                    np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, free, strict=False)])
+                ),
+                "joint_accuracy": float(
+                    np.mean([a.n_joints == b.n_joints for a, b in zip(designs, free, strict=False)])
+                ),
+                "topology_accuracy_reconstruction": float(np.mean(_same_topology(designs[:nf], free))),
+                "validity": float(np.mean(_geometric_valid(free))),
+                "valid_same_topology_geometric_masking": float(
+                    np.mean(_geometric_valid(free_geo) & _same_topology(designs[:nf], free_geo))
+                ),
+                "planned_on_same_designs": {
+                    "topology_accuracy_reconstruction": float(
+                        np.mean(_same_topology(designs[:nf], dec[:nf]))
+                    ),
+                    "valid_same_topology_geometric_masking": float(
+                        np.mean((valid_geo_rows & same_topo_geo)[:nf])
+                    ),
+                },
+            },
+        }
+        timings["decoder_alone_s"] = time.perf_counter() - t
+        say(
+            f"topology head: plan right for {head['plan_accuracy']:.3f}; decoder alone (first {nf}): "
+            f"same topology {head['decoder_alone']['topology_accuracy_reconstruction']:.3f}"
+        )
 
     best = None
     if best_of > 1 and n_best_of > 0:
@@ -274,6 +319,7 @@ def evaluate(
         "topology_accuracy_reconstruction": topo_acc,
         "valid_same_topology_geometric_masking": valid_same_topo_geo,
         "best_of": best,
+        "topology_head": head,
         "n_test": len(test),
         "n_edit": n_edit,
         "n_topology": len(topo),
@@ -303,4 +349,14 @@ def format_table(metrics: dict, details: dict | None = None) -> str:
     if details and "edit_rho_std" in details:
         cells[5] = f"{metrics['edit_rho']:.2f} ± {details['edit_rho_std']:.2f}"
     lines.append("| this model | " + " | ".join(cells) + " |")
+    head_details = (details or {}).get("topology_head")
+    if head_details:
+        alone = head_details["decoder_alone"]
+        lines.append(
+            f"\nTopology head: plan = true topology for {head_details['plan_accuracy']:.2f} of test designs. "
+            f"Decoder alone (no plan, first {alone['n']}): app. {alone['appendage_accuracy']:.2f}, "
+            f"joint {alone['joint_accuracy']:.2f}, valid {alone['validity']:.2f}, same topology "
+            f"{alone['topology_accuracy_reconstruction']:.2f} (with the plan: "
+            f"{alone['planned_on_same_designs']['topology_accuracy_reconstruction']:.2f})."
+        )
     return "\n".join(lines)

@@ -20,6 +20,12 @@ Rules (every sequence the mask lets through decodes to a valid ``Design``):
 
 The batch runs in lockstep: all rows are at the same position; rows that ended take PAD.
 With ``geometric=True`` the :class:`~backend.genome.GeometryMask` narrows the mask further.
+
+A ``topology`` plan (per row, segment counts from the most to the fewest, as
+:attr:`Design.topology`) narrows it last: spokes 0..n-1 active and the rest not, and each
+control token the one that writes the planned counts in canonical order (the longest
+appendage first). Where the geometry leaves the planned token illegal, that row drops its
+plan and goes on by the grammar (and geometry) alone.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from backend.design import MAX_SEGMENTS, Design
+from backend.design import MAX_APPENDAGES, MAX_SEGMENTS, Design
 from backend.genome._geometry_mask import GeometryMask, GeometryMaskConfig
 from backend.genome._tokens import (
     ACTIVATION_POSITIONS,
@@ -69,9 +75,11 @@ class GrammarBatch:
         *,
         geometric: bool = False,
         geometry: GeometryMaskConfig | None = None,
+        topology: np.ndarray | None = None,
     ) -> None:
         if not isinstance(batch_size, int | np.integer) or batch_size < 1:
             raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+        plan = None if topology is None else check_topology_plan(topology, int(batch_size))
         if geometry is not None and not geometric:
             raise ValueError("geometry options given but geometric=False")
         B = int(batch_size)
@@ -85,6 +93,12 @@ class GrammarBatch:
         self.n_active = np.zeros(B, dtype=np.int64)
         self.n_appendages = np.zeros(B, dtype=np.int64)
         self.n_segments = np.zeros(B, dtype=np.int64)
+        self.n_current = np.zeros(B, dtype=np.int64)
+        """Segments of the appendage being written."""
+        self.plan = plan
+        """(B, 5) planned segment counts, most first (0 padded), or None."""
+        self.planned = np.zeros(B, dtype=bool) if plan is None else np.ones(B, dtype=bool)
+        """Rows still following their plan."""
         self.geometry = GeometryMask(B, geometry) if geometric else None
         """The geometric mask's state, or None."""
         self._mask: np.ndarray | None = None
@@ -130,8 +144,37 @@ class GrammarBatch:
             m = self.grammar_mask()
             if self.geometry is not None and self.position < MAX_LEN:
                 self.geometry.restrict(self.position, m, ~self.done)
+            if self.plan is not None and self.position < MAX_LEN:
+                self._follow_plan(m)
             self._mask = m
         return self._mask.copy()
+
+    def _planned_token(self) -> np.ndarray | None:
+        """(B,) the token the plan writes at this position (-1: no constraint), or None."""
+        assert self.plan is not None
+        pos = self.position
+        n_plan = (self.plan > 0).sum(1)
+        if pos in _ACTIVATION_SET:
+            return VALUE_OFFSET + (ACTIVATION_POSITIONS.index(pos) < n_plan).astype(np.int64)
+        if not POSITION_IS_CONTROL[pos]:
+            return None
+        cur = self.plan[np.arange(self.batch_size), np.clip(self.n_appendages - 1, 0, None)]
+        return np.select(
+            [self.n_appendages == 0, self.n_current < cur, self.n_appendages < n_plan],
+            [NEW_APPENDAGE, EXTEND, NEW_APPENDAGE],
+            default=EOS,
+        )
+
+    def _follow_plan(self, m: np.ndarray) -> None:
+        want = self._planned_token()
+        if want is None:
+            return
+        rows = np.flatnonzero(self.planned & ~self.done)
+        ok = m[rows, want[rows]]
+        self.planned[rows[~ok]] = False
+        keep = rows[ok]
+        m[keep] = False
+        m[keep, want[keep]] = True
 
     def step(self, tokens: np.ndarray | Sequence[int], *, strict: bool = True) -> np.ndarray:
         """Take one token per row (B,); returns the (B,) bool of rows whose token was legal.
@@ -168,8 +211,10 @@ class GrammarBatch:
             self.n_active += live & (t == VALUE_OFFSET + 1)
         elif POSITION_IS_CONTROL[pos]:
             new = live & (t == NEW_APPENDAGE)
+            extend = live & (t == EXTEND)
             self.n_appendages += new
-            self.n_segments += new | (live & (t == EXTEND))
+            self.n_segments += new | extend
+            self.n_current = np.where(new, 1, self.n_current + extend)
         if self.geometry is not None:
             self.geometry.advance(pos, t, live & (t != EOS))
         self.done |= (live & (t == EOS)) | ~ok
@@ -182,6 +227,22 @@ class GrammarBatch:
         if not self.finished:
             raise GrammarError(f"position {self.position}: {int((~self.done).sum())} row(s) have not ended")
         return [tokens_to_design(row) for row in self.tokens]
+
+
+def check_topology_plan(topology: np.ndarray, batch_size: int) -> np.ndarray:
+    """A (B, 5) int64 plan: counts from the most to the fewest, ≥ 1 appendage, ≤ 25 segments."""
+    t = np.asarray(topology)
+    if t.shape != (batch_size, MAX_APPENDAGES) or not np.issubdtype(t.dtype, np.integer):
+        raise ValueError(f"topology plan: expected ({batch_size}, {MAX_APPENDAGES}) integers, got {t.shape}")
+    t = t.astype(np.int64)
+    bad = (t < 0).any(1) | (t[:, 0] < 1) | (np.diff(t, axis=1) > 0).any(1) | (t.sum(1) > MAX_SEGMENTS)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"topology plan row {row}: {t[row].tolist()} is not 1-{MAX_APPENDAGES} appendages of ≥ 1 "
+            f"segment, most first, {MAX_SEGMENTS} segments at most"
+        )
+    return t
 
 
 def allowed_next(prefix: Sequence[int] | np.ndarray, *, geometric: bool = False) -> np.ndarray:

@@ -36,16 +36,17 @@ def generate(
     greedy: bool = True,
     generator: torch.Generator | None = None,
     temperature: float = 1.0,
+    topology: np.ndarray | None = None,
 ) -> np.ndarray:
     """Grammar-masked autoregressive decoding with a KV cache: (B, D) → tokens (B, MAX_LEN).
 
-    Every row follows the grammar (:class:`GrammarBatch`, with geometric masking if asked),
-    so each row decodes to a design. Rows that have ended are dropped from the cache.
-    Greedy takes the most likely legal token; otherwise tokens are sampled from the
-    masked softmax at ``temperature``.
+    Every row follows the grammar (:class:`GrammarBatch`, with geometric masking if asked,
+    and the ``topology`` plan (B, 5) if given), so each row decodes to a design. Rows that
+    have ended are dropped from the cache. Greedy takes the most likely legal token;
+    otherwise tokens are sampled from the masked softmax at ``temperature``.
     """
     b = z.shape[0]
-    g = GrammarBatch(b, geometric=geometric)
+    g = GrammarBatch(b, geometric=geometric, topology=topology)
     cache = decoder.start(z)
     live = torch.arange(b)  # rows held in the cache
     logits = decoder.step(cache, torch.full((b,), BOS, dtype=torch.long))
@@ -165,8 +166,13 @@ class GenomeModel:
         seed: int | None = None,
         batch_size: int = 64,
         temperature: float = 1.0,
+        plan_topology: bool = True,
     ) -> np.ndarray:
-        """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,)."""
+        """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,).
+
+        ``plan_topology``: for a model with a topology head, the head fixes each genome's
+        topology and the decoder writes the body to it; False (or a model without a head)
+        leaves the topology to the decoder's own tokens."""
         a = self._genome_rows(z)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         if not greedy and gen is None:
@@ -176,6 +182,7 @@ class GenomeModel:
         for s in range(0, len(zt), batch_size):
             rows = zt[s : s + batch_size]
             with _threads(1 if len(rows) <= SMALL_DECODE_BATCH else torch.get_num_threads()):
+                plan = self.topology_plan(rows) if plan_topology else None
                 parts.append(
                     generate(
                         self.net.decoder,
@@ -184,9 +191,19 @@ class GenomeModel:
                         greedy=greedy,
                         generator=gen,
                         temperature=temperature,
+                        topology=plan,
                     )
                 )
         return np.concatenate(parts)
+
+    def topology_plan(self, z: torch.Tensor | np.ndarray) -> np.ndarray | None:
+        """(N, 5) the topology head's plans for genomes (N, D) (segment counts, most first),
+        or None for a model without a head."""
+        head = self.net.topology_head
+        if head is None:
+            return None
+        zt = torch.as_tensor(self._genome_rows(np.asarray(z)).astype(np.float32))
+        return head.plan(zt)
 
     def decode(
         self,
@@ -196,6 +213,7 @@ class GenomeModel:
         greedy: bool = True,
         seed: int | None = None,
         best_of: int = 1,
+        plan_topology: bool = True,
     ) -> list[Design]:
         """Designs of genomes ``z`` (N, 32) or (32,) (normalised first for the sphere latent).
 
@@ -204,18 +222,24 @@ class GenomeModel:
         ``best_of`` K > 1 decodes K candidates per genome (the greedy one and K - 1 samples,
         drawn with ``seed``, default 0, so the result is reproducible), encodes them and
         keeps the one whose genome lies nearest to z: the decoder proposes, the encoder
-        checks. Bad genomes (wrong length, NaN, zero vector) raise ``ValueError``.
+        checks. ``plan_topology``: see :meth:`decode_tokens`. Bad genomes (wrong length, NaN,
+        zero vector) raise ``ValueError``.
         """
         if not isinstance(best_of, int | np.integer) or best_of < 1:
             raise ValueError(f"best_of must be a positive integer, got {best_of!r}")
         if best_of == 1:
-            tokens = self.decode_tokens(z, geometric_masking=geometric_masking, greedy=greedy, seed=seed)
+            tokens = self.decode_tokens(
+                z, geometric_masking=geometric_masking, greedy=greedy, seed=seed, plan_topology=plan_topology
+            )
             return [tokens_to_design(t) for t in tokens]
         a = self._genome_rows(z)
-        first = self.decode_tokens(a, geometric_masking=geometric_masking, greedy=True)
+        first = self.decode_tokens(
+            a, geometric_masking=geometric_masking, greedy=True, plan_topology=plan_topology
+        )
         rest = self.decode_tokens(
             np.repeat(a, best_of - 1, axis=0),
             geometric_masking=geometric_masking,
+            plan_topology=plan_topology,
             greedy=False,
             seed=0 if seed is None else seed,
         ).reshape(len(a), best_of - 1, -1)

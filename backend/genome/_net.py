@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812 (the torch convention)
 from torch import nn
 
+from backend.design import MAX_APPENDAGES, MAX_SEGMENTS
 from backend.genome._batch import Batch, augment
 from backend.genome._config import GenomeConfig
 from backend.genome._decoder import Decoder
@@ -63,6 +64,57 @@ class LossParts:
     token_accuracy: float
     structure_accuracy: float
     """Accuracy on the topology tokens (:func:`structure_positions`) alone."""
+    topology: float = 0.0
+    """Mean cross-entropy of the topology head (0 without one)."""
+    topology_accuracy: float = 0.0
+    """Share of genomes whose five ranked segment counts the head gets all right."""
+
+
+def ranked_counts(counts: torch.Tensor) -> torch.Tensor:
+    """(B, 5) segments per appendage → (B, 5) the same sorted from most to fewest (0 padded):
+    the topology of :attr:`Design.topology`, the canonical appendage order."""
+    return counts.sort(dim=1, descending=True).values
+
+
+class TopologyHead(nn.Module):
+    """z (B, D) → logits (B, 5, 26): each canonical appendage's segment count, 0..25."""
+
+    def __init__(self, latent_dim: int, width: int = 256) -> None:
+        super().__init__()
+        self.mlp = nn.Sequential(
+            nn.Linear(latent_dim, width),
+            nn.GELU(),
+            nn.Linear(width, width),
+            nn.GELU(),
+            nn.Linear(width, MAX_APPENDAGES * (MAX_SEGMENTS + 1)),
+        )
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        return self.mlp(z).view(z.shape[0], MAX_APPENDAGES, MAX_SEGMENTS + 1)
+
+    @torch.inference_mode()
+    def plan(self, z: torch.Tensor) -> np.ndarray:
+        """(B, 5) int64 topology plans for :class:`GrammarBatch`: the most likely count per
+        rank, sorted from most to fewest; at least one appendage (rank 0's most likely count
+        ≥ 1 if all came out 0); trimmed from the longest down to 25 segments in all."""
+        logits = self(z).float()
+        counts = logits.argmax(-1)
+        first = logits[:, 0, 1:].argmax(-1) + 1
+        counts[:, 0] = torch.where(counts.sum(1) == 0, first, counts[:, 0])
+        plan = ranked_counts(counts).numpy().astype(np.int64)
+        while (over := plan.sum(1) > MAX_SEGMENTS).any():
+            plan[over, 0] -= 1
+            plan[over] = -np.sort(-plan[over], axis=1)
+        return plan
+
+    def loss(self, z: torch.Tensor, counts: torch.Tensor) -> tuple[torch.Tensor, float]:
+        """Mean cross-entropy over genomes and ranks against ``counts`` (B, 5), and the share
+        of genomes with all five ranks right."""
+        logits = self(z)
+        target = ranked_counts(counts)
+        ce = F.cross_entropy(logits.reshape(-1, MAX_SEGMENTS + 1).float(), target.reshape(-1))
+        exact = (logits.argmax(-1) == target).all(1).float().mean()
+        return ce, float(exact)
 
 
 class GenomeNet(nn.Module):
@@ -75,6 +127,7 @@ class GenomeNet(nn.Module):
         self.vae = cfg.train.latent == "vae"
         self.encoder = Encoder(cfg.encoder, out=2 * d if self.vae else d)
         self.decoder = Decoder(cfg.decoder, latent_dim=d)
+        self.topology_head = TopologyHead(d) if cfg.train.topology_weight > 0 else None
         self.register_buffer("pos_mask", position_mask(), persistent=False)
         self.register_buffer("structure", structure_positions(), persistent=False)
 
@@ -116,10 +169,19 @@ class GenomeNet(nn.Module):
         else:
             z = self.genome(raw)
         con = torch.zeros(())
+        z2 = copy = None
         if tc.contrastive_weight > 0:
             copy = augment(batch, gen)
             z2 = self.genome(self.encode_raw(copy).float())
             con = nt_xent(z if not self.vae else raw[:, :d], z2, temperature=tc.temperature)
+        topo, topo_acc = torch.zeros(()), 0.0
+        if self.topology_head is not None:
+            # The augmented copy (its counts changed by any segment removal) is a second,
+            # free sample of the same task.
+            topo, topo_acc = self.topology_head.loss(z, batch.counts)
+            if z2 is not None and copy is not None:
+                topo2, _ = self.topology_head.loss(z2, copy.counts)
+                topo = 0.5 * (topo + topo2)
         # Sort by length and split so each chunk pads only to its own longest sequence.
         tokens = batch.tokens
         assert tokens is not None
@@ -149,7 +211,10 @@ class GenomeNet(nn.Module):
             s_total += int((real & structure).sum())
         rec = rec_sum / len(order)
         total_loss = (
-            tc.contrastive_weight * con + tc.reconstruction_weight * rec + tc.kl_weight * kl * self.vae
+            tc.contrastive_weight * con
+            + tc.reconstruction_weight * rec
+            + tc.kl_weight * kl * self.vae
+            + tc.topology_weight * topo
         )
         return LossParts(
             total=total_loss,
@@ -158,4 +223,6 @@ class GenomeNet(nn.Module):
             kl=float(kl.detach()),
             token_accuracy=correct / max(total, 1),
             structure_accuracy=s_correct / max(s_total, 1),
+            topology=float(topo.detach()),
+            topology_accuracy=topo_acc,
         )

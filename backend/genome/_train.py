@@ -42,6 +42,8 @@ METRIC_FIELDS = (
     "kl",
     "token_accuracy",
     "structure_accuracy",
+    "topology",
+    "topology_accuracy",
     "grad_norm",
     "samples_per_s",
     "train_seconds",
@@ -280,6 +282,8 @@ def train(
                             "kl": round(parts.kl, 5),
                             "token_accuracy": round(parts.token_accuracy, 5),
                             "structure_accuracy": round(parts.structure_accuracy, 5),
+                            "topology": round(parts.topology, 5),
+                            "topology_accuracy": round(parts.topology_accuracy, 5),
                             "grad_norm": round(gnorm, 4),
                             "samples_per_s": round(window_n / max(window_t, 1e-9), 2),
                             "train_seconds": round(train_s, 1),
@@ -306,16 +310,21 @@ def train(
 
 
 def _truncate_metrics(path: Path, step: int) -> None:
-    """Drop metric rows after ``step`` (logged after the checkpoint a resume starts from)."""
+    """Drop metric rows after ``step`` (logged after the checkpoint a resume starts from).
+
+    A file written before a column was added gets the current header, the new columns 0
+    in its old rows, so that rows appended now line up with it."""
     if not path.is_file():
         return
     with path.open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
+        reader = csv.DictReader(fh)
+        rows = list(reader)
+        header = tuple(reader.fieldnames or ())
     kept = [r for r in rows if int(r["step"]) <= step]
-    if len(kept) == len(rows):
+    if len(kept) == len(rows) and header == METRIC_FIELDS:
         return
     with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS)
+        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, restval=0)
         w.writeheader()
         w.writerows(kept)
 

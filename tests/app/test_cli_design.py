@@ -25,8 +25,10 @@ def test_sample_writes_reproducible_jsonl(tmp_path):
 
 def test_sample_valid_only_reports_acceptance(tmp_path, capsys):
     out = tmp_path / "v.jsonl"
-    assert main(["sample", "--n", "5", "--seed", "1", "--valid-only", "--resolution", "32",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["sample", "--n", "5", "--seed", "1", "--valid-only", "--resolution", "32", "--out", str(out)])
+        == 0
+    )
     assert "acceptance rate" in capsys.readouterr().out
     from backend.compiler import compile_design
 
@@ -47,12 +49,25 @@ def test_compile_writes_the_documented_files(tmp_path):
     assert graph["edges"] == [[0, 1], [1, 2], [0, 3]]
     assert set(graph["nodes"][1]) == {"kind", "position_m", "axis", "appendage", "segment"}
     report = json.loads((out / "report.json").read_text())
-    for key in ("valid", "reasons", "n_appendages", "n_joints", "topology", "volume_m3",
-                "appendage_length_m", "resolution", "compile_ms"):
+    for key in (
+        "valid",
+        "reasons",
+        "n_appendages",
+        "n_joints",
+        "topology",
+        "volume_m3",
+        "appendage_length_m",
+        "resolution",
+        "compile_ms",
+    ):
         assert key in report
     assert report["topology"] == [2, 1] and report["resolution"] == 32
     assert sorted(p.name for p in (out / "parts").iterdir()) == [
-        "a0_s0.stl", "a0_s1.stl", "a1_s0.stl", "root.stl"]
+        "a0_s0.stl",
+        "a0_s1.stl",
+        "a1_s0.stl",
+        "root.stl",
+    ]
 
 
 def test_compile_reads_a_jsonl_line(tmp_path):
@@ -70,17 +85,26 @@ def _doc_with(mutate):
     return json.dumps(doc)
 
 
-@pytest.mark.parametrize(("content", "args", "message"), [
-    (None, [], "no such file"),
-    ("{not json", [], "does not parse"),
-    (_doc_with(lambda d: d["hub"].update(radius_m=0.5)), [], "hub.radius_m = 0.5 is out of range"),
-    (_doc_with(lambda d: d["spokes"][0].update(elevation=float("nan"))).replace("NaN", "NaN"), [],
-     "spokes[0].elevation: must be finite"),
-    (_doc_with(lambda d: d["appendages"][0]["segments"].extend(d["appendages"][0]["segments"] * 25)), [],
-     "26 segments in all, at most 25"),
-    ("{}\n", ["--index", "4"], "has no line 4"),
-    ("{}", ["--resolution", "3"], "resolution must be in [8, 256]"),
-])
+@pytest.mark.parametrize(
+    ("content", "args", "message"),
+    [
+        (None, [], "no such file"),
+        ("{not json", [], "does not parse"),
+        (_doc_with(lambda d: d["hub"].update(radius_m=0.5)), [], "hub.radius_m = 0.5 is out of range"),
+        (
+            _doc_with(lambda d: d["spokes"][0].update(elevation=float("nan"))).replace("NaN", "NaN"),
+            [],
+            "spokes[0].elevation: must be finite",
+        ),
+        (
+            _doc_with(lambda d: d["appendages"][0]["segments"].extend(d["appendages"][0]["segments"] * 25)),
+            [],
+            "26 segments in all, at most 25",
+        ),
+        ("{}\n", ["--index", "4"], "has no line 4"),
+        ("{}", ["--resolution", "3"], "resolution must be in [8, 256]"),
+    ],
+)
 def test_compile_bad_input_is_one_line_exit_2(tmp_path, capsys, content, args, message):
     src = tmp_path / ("d.jsonl" if "--index" in args else "d.json")
     if content is not None:
@@ -113,8 +137,19 @@ def test_compile_arbitrary_bytes_never_crash(tmp_path, blob):
 
 
 def test_console_script_exit_code_and_no_traceback(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "app.cli", "compile", str(tmp_path / "missing.json"),
-                           "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "compile",
+            str(tmp_path / "missing.json"),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().endswith("missing.json: no such file")
     assert "Traceback" not in proc.stderr

@@ -51,16 +51,18 @@ class TestSkeleton:
 
     def test_bends_rotate_the_next_segment(self):
         spokes = [spoke(0.0)] + [spoke(-2.0 + i, built=False) for i in range(4)]
-        d = design([[segment(yaw_bend_rad=0.2), segment(pitch_bend_rad=0.25, hinge_axis="normal")]],
-                   spokes=spokes)
+        d = design(
+            [[segment(yaw_bend_rad=0.2), segment(pitch_bend_rad=0.25, hinge_axis="normal")]], spokes=spokes
+        )
         s0, s1 = build_skeleton(d).segments
         np.testing.assert_allclose(s0.joint_m, [0.08, 0, 0], atol=1e-12)
         np.testing.assert_allclose(s0.T_world_segment[:3, 0], [math.cos(0.2), math.sin(0.2), 0], atol=1e-12)
         np.testing.assert_allclose(s1.joint_m, [0.08 + 0.04 * math.cos(0.2), 0.04 * math.sin(0.2), 0])
         # Pitch turns toward the face (+z for a horizontal spoke).
         x1 = s1.T_world_segment[:3, 0]
-        np.testing.assert_allclose(x1, [math.cos(0.2) * math.cos(0.25), math.sin(0.2) * math.cos(0.25),
-                                        math.sin(0.25)], atol=1e-12)
+        np.testing.assert_allclose(
+            x1, [math.cos(0.2) * math.cos(0.25), math.sin(0.2) * math.cos(0.25), math.sin(0.25)], atol=1e-12
+        )
         # Joint 0 lateral: the spoke's side axis; joint 1 normal: segment 0's depth axis.
         np.testing.assert_allclose(s0.hinge_axis_world, [0, 1, 0], atol=1e-12)
         np.testing.assert_allclose(s1.hinge_axis_world, [0, 0, 1], atol=1e-12)
@@ -177,8 +179,9 @@ class TestMeshes:
 def test_grid_geometry():
     g = GridSpec(128)
     assert g.pitch_m == pytest.approx(GRID_SIDE_M / 128) == pytest.approx(0.005)
-    np.testing.assert_allclose(g.centres_m(np.array([[0, 0, 0], [127, 127, 127]])),
-                               [[-0.3175] * 3, [0.3175] * 3])
+    np.testing.assert_allclose(
+        g.centres_m(np.array([[0, 0, 0], [127, 127, 127]])), [[-0.3175] * 3, [0.3175] * 3]
+    )
     np.testing.assert_array_equal(g.index_of(np.array([[0.0, -0.32, 0.3199]])), [[64, 0, 127]])
     with pytest.raises(ValueError, match="resolution must be in"):
         GridSpec(4)

@@ -37,13 +37,16 @@ class TestBuiltSpokes:
 
     def test_appendage_count_must_match_built_spokes(self):
         with pytest.raises(DesignError, match="2 spoke\\(s\\) are built .* got 3"):
-            design([[segment()], [segment()], [segment()]],
-                   spokes=[spoke(0.0), spoke(1.0)] + [spoke(-2.0 + i, built=False) for i in range(3)])
+            design(
+                [[segment()], [segment()], [segment()]],
+                spokes=[spoke(0.0), spoke(1.0)] + [spoke(-2.0 + i, built=False) for i in range(3)],
+            )
 
 
 def test_web_reach_is_the_smaller_of_the_two():
     spokes = [spoke(0.0, web_reach=0.9), spoke(1.0, web_reach=0.75)] + [
-        spoke(-2.0 + i, built=False) for i in range(3)]
+        spoke(-2.0 + i, built=False) for i in range(3)
+    ]
     d = design([[segment()], [segment()]], spokes=spokes)
     assert d.web_reach(0, 1) == d.web_reach(1, 0) == 0.75
 
@@ -67,14 +70,17 @@ class TestLimits:
         with pytest.raises(DesignError, match=r"appendages\[1\].segments: an appendage needs"):
             design([[segment()], []])
 
-    @pytest.mark.parametrize(("field", "value", "match"), [
-        ("width_m", 0.05, r"segment.width_m = 0.05 is out of range \[0.01, 0.04\]"),
-        ("taper", float("nan"), "segment.taper: must be finite"),
-        ("length_m", float("inf"), "segment.length_m: must be finite"),
-        ("hinge_axis", "diagonal", "segment.hinge_axis: expected one of"),
-        ("gain", "1.0", "segment.gain: expected a number, got str"),
-        ("lobe", True, "segment.lobe: expected a number, got bool"),
-    ])
+    @pytest.mark.parametrize(
+        ("field", "value", "match"),
+        [
+            ("width_m", 0.05, r"segment.width_m = 0.05 is out of range \[0.01, 0.04\]"),
+            ("taper", float("nan"), "segment.taper: must be finite"),
+            ("length_m", float("inf"), "segment.length_m: must be finite"),
+            ("hinge_axis", "diagonal", "segment.hinge_axis: expected one of"),
+            ("gain", "1.0", "segment.gain: expected a number, got str"),
+            ("lobe", True, "segment.lobe: expected a number, got bool"),
+        ],
+    )
     def test_bad_segment_values_name_the_field(self, field, value, match):
         with pytest.raises(DesignError, match=match):
             segment(**{field: value})
@@ -94,19 +100,28 @@ class TestJson:
     def _doc(self):
         return json.loads(design([[segment(), segment()], [segment()]]).to_json())
 
-    @pytest.mark.parametrize(("mutate", "match"), [
-        (lambda d: d["appendages"][1]["segments"][0].update(width_m=1.0),
-         r"^appendages\[1\].segments\[0\].width_m = 1 is out of range"),
-        (lambda d: d["spokes"][3].update(elevation=float("nan")),
-         r"^spokes\[3\].elevation: must be finite"),
-        (lambda d: d["hub"].pop("infill"), r"^hub: missing field\(s\) \['infill'\]"),
-        (lambda d: d["hub"].update(colour=1), r"^hub: unknown field\(s\) \['colour'\]"),
-        (lambda d: d["spokes"].pop(), r"^spokes: expected 5 spokes, got 4"),
-        (lambda d: d.update(appendages={}), r"^appendages: expected a list"),
-        (lambda d: d.update(format="other/2"), r"^format: expected"),
-        (lambda d: d["appendages"][0]["segments"].extend([d["appendages"][0]["segments"][0]] * 24),
-         r"^appendages: 27 segments in all, at most 25"),
-    ])
+    @pytest.mark.parametrize(
+        ("mutate", "match"),
+        [
+            (
+                lambda d: d["appendages"][1]["segments"][0].update(width_m=1.0),
+                r"^appendages\[1\].segments\[0\].width_m = 1 is out of range",
+            ),
+            (
+                lambda d: d["spokes"][3].update(elevation=float("nan")),
+                r"^spokes\[3\].elevation: must be finite",
+            ),
+            (lambda d: d["hub"].pop("infill"), r"^hub: missing field\(s\) \['infill'\]"),
+            (lambda d: d["hub"].update(colour=1), r"^hub: unknown field\(s\) \['colour'\]"),
+            (lambda d: d["spokes"].pop(), r"^spokes: expected 5 spokes, got 4"),
+            (lambda d: d.update(appendages={}), r"^appendages: expected a list"),
+            (lambda d: d.update(format="other/2"), r"^format: expected"),
+            (
+                lambda d: d["appendages"][0]["segments"].extend([d["appendages"][0]["segments"][0]] * 24),
+                r"^appendages: 27 segments in all, at most 25",
+            ),
+        ],
+    )
     def test_invalid_documents_name_the_field(self, mutate, match):
         doc = self._doc()
         mutate(doc)
@@ -142,9 +157,15 @@ def test_fuzzed_valid_document_fields(data):
     """Replacing one field of a valid design by an arbitrary value never crashes."""
     doc = json.loads(design([[segment()], [segment(), segment()]]).to_json())
     where = data.draw(st.sampled_from(["hub", "spoke", "segment"]))
-    target = doc["hub"] if where == "hub" else (
-        doc["spokes"][data.draw(st.integers(0, 4))] if where == "spoke"
-        else doc["appendages"][1]["segments"][data.draw(st.integers(0, 1))])
+    target = (
+        doc["hub"]
+        if where == "hub"
+        else (
+            doc["spokes"][data.draw(st.integers(0, 4))]
+            if where == "spoke"
+            else doc["appendages"][1]["segments"][data.draw(st.integers(0, 1))]
+        )
+    )
     key = data.draw(st.sampled_from(sorted(target)))
     target[key] = data.draw(_json)
     try:

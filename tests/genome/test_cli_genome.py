@@ -110,6 +110,8 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
             "3",
             "--n-best-of",
             "4",
+            "--n-decoder-alone",
+            "5",
             "--json",
             str(out),
         ]
@@ -137,7 +139,19 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     picked = model.decode(model.encode_set(test)[:4], geometric_masking=True, best_of=3, seed=0)
     want = np.mean([a.topology == b.topology for a, b in zip(test.designs()[:4], picked, strict=True)])
     assert best["valid_same_topology"] == pytest.approx(float(want), abs=1e-12)
+    head = details["topology_head"]
+    plans = [tuple(int(n) for n in row if n) for row in model.topology_plan(model.encode_set(test))]
+    assert head["plan_accuracy"] == pytest.approx(
+        float(np.mean([p == d.topology for p, d in zip(plans, test.designs(), strict=True)])), abs=1e-12
+    )
+    alone = head["decoder_alone"]
+    assert alone["n"] == 5
+    free = model.decode(model.encode_set(test)[:5], geometric_masking=False, plan_topology=False)
+    assert alone["joint_accuracy"] == pytest.approx(
+        float(np.mean([a.n_joints == b.n_joints for a, b in zip(test.designs(), free, strict=False)])),
+        abs=1e-12,
+    )
     text = capsys.readouterr().out
-    assert "Ours (200k)" in text and "this model" in text
+    assert "Ours (200k)" in text and "this model" in text and "Topology head: plan" in text
     rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])
     _one_line_error(capsys, 2, rc, "fewer than --n-test")

@@ -216,3 +216,50 @@ def test_sampling_reaches_the_segment_limit():
     ds = g.designs()
     assert all(d.n_joints == MAX_SEGMENTS for d in ds)
     assert all(len(r) == MAX_LEN for r in [design_to_tokens(d) for d in ds])
+
+
+def _walk(g: GrammarBatch, rng: np.random.Generator) -> None:
+    """Uniform choices among the allowed tokens until every row ends."""
+    while not g.finished:
+        m = g.allowed()
+        g.step(np.where(m, rng.random(m.shape), -1.0).argmax(axis=1))
+
+
+PLANS = np.array(
+    [[1, 0, 0, 0, 0], [3, 2, 0, 0, 0], [5, 5, 5, 5, 5], [25, 0, 0, 0, 0], [4, 3, 3, 1, 1], [2, 2, 2, 0, 0]]
+)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_topology_plan_fixes_the_decoded_topology(seed):
+    g = GrammarBatch(len(PLANS), topology=PLANS)
+    _walk(g, np.random.default_rng(seed))
+    got = [d.topology for d in g.designs()]
+    assert got == [tuple(int(n) for n in row if n) for row in PLANS]
+    assert g.planned.all()
+    # The planned spokes are the first ones: canonical order.
+    active = g.tokens[:, list(ACTIVATION_POSITIONS)] - VALUE_OFFSET
+    assert active.tolist() == [[1] * int((row > 0).sum()) + [0] * int((row == 0).sum()) for row in PLANS]
+
+
+def test_with_geometry_a_row_keeps_its_plan_or_drops_it_and_stays_legal():
+    plans = np.repeat(PLANS, 4, axis=0)
+    g = GrammarBatch(len(plans), geometric=True, topology=plans)
+    _walk(g, np.random.default_rng(0))
+    got = [d.topology for d in g.designs()]
+    want = [tuple(int(n) for n in row if n) for row in plans]
+    kept = np.array([a == b for a, b in zip(got, want, strict=True)])
+    assert (kept | ~g.planned).all()
+    assert g.planned.sum() >= len(plans) // 2
+    assert accepts(g.tokens, geometric=True).all()
+
+
+@pytest.mark.parametrize(
+    "plan",
+    [[0, 0, 0, 0, 0], [1, 2, 0, 0, 0], [20, 6, 0, 0, 0], [3, -1, 0, 0, 0], [1, 0, 1, 0, 0]],
+)
+def test_bad_topology_plans_are_refused(plan):
+    with pytest.raises(ValueError, match="topology plan row 0"):
+        GrammarBatch(1, topology=np.array([plan]))
+    with pytest.raises(ValueError, match=r"expected \(2, 5\)"):
+        GrammarBatch(2, topology=np.array([plan]))

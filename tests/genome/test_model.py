@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from backend.compiler import compile_design
 from backend.design import Design, sample_designs
 from backend.genome import SHIPPED_MODEL, GenomeModel, export_model
+from backend.genome._model import generate
 
 
 @pytest.fixture(scope="module")
@@ -110,3 +112,25 @@ def test_small_batches_decode_on_one_thread_and_restore_the_setting(model, desig
         assert model.decode(z[:1])[0].to_json() == out[0].to_json()
     finally:
         torch.set_num_threads(old)
+
+
+def test_the_topology_head_plans_the_decoded_topology(model):
+    z = np.random.default_rng(3).normal(size=(12, 32)).astype(np.float32)
+    plan = model.topology_plan(z)
+    assert plan.shape == (12, 5) and (plan[:, 0] >= 1).all() and (np.diff(plan, axis=1) <= 0).all()
+    out = model.decode(z, geometric_masking=False)
+    assert [d.topology for d in out] == [tuple(int(n) for n in row if n) for row in plan]
+    # Without the plan the decoder's own control tokens decide: plain grammar-masked decoding.
+    free = model.decode_tokens(z, geometric_masking=False, plan_topology=False)
+    unit = torch.from_numpy(z / np.linalg.norm(z, axis=1, keepdims=True))
+    np.testing.assert_array_equal(free, generate(model.net.decoder, unit, geometric=False))
+
+
+def test_a_model_without_a_topology_head_has_no_plan(tiny_data, tmp_path):
+    from backend.genome import get_config, train
+
+    cfg = get_config("tiny").replace(train={"topology_weight": 0.0, "steps": 1})
+    train(cfg, tmp_path / "r", data_root=tiny_data, progress=False)
+    m = GenomeModel.load(export_model(tmp_path / "r" / "checkpoint.pt", tmp_path / "g.pt"))
+    assert m.net.topology_head is None and m.topology_plan(np.ones((2, 32))) is None
+    assert len(m.decode(np.ones((2, 32)), geometric_masking=False)) == 2

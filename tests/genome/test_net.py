@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -10,7 +12,7 @@ from backend.design import sample_designs
 from backend.genome import ABLATIONS, GenomeConfig, get_config
 from backend.genome._batch import collate
 from backend.genome._data import DesignSet
-from backend.genome._net import GenomeNet, position_mask, structure_positions
+from backend.genome._net import GenomeNet, TopologyHead, position_mask, ranked_counts, structure_positions
 from backend.genome._tokens import (
     EOS,
     EXTEND,
@@ -132,3 +134,42 @@ def test_structure_weight_changes_only_the_weighted_term(batch):
     assert b.structure_accuracy == a.structure_accuracy
     assert b.contrastive == pytest.approx(a.contrastive, abs=1e-6)
     assert float(b.total.detach()) < float(a.total.detach()) - 0.1
+
+
+def test_ranked_counts_are_the_designs_topologies():
+    designs = list(sample_designs(20, seed=5))
+    counts = torch.tensor([[len(c) for c in d.appendages] + [0] * (5 - len(d.appendages)) for d in designs])
+    ranked = ranked_counts(counts)
+    assert [tuple(int(n) for n in row if n) for row in ranked] == [d.topology for d in designs]
+
+
+def test_topology_head_loss_by_hand():
+    head = TopologyHead(32, width=8)
+    for p in head.parameters():
+        torch.nn.init.zeros_(p)
+    # Logits are the last bias alone: log 3 on one class per rank, 0 on the other 25,
+    # so each rank's probability of that class is 3 / (3 + 25).
+    bias = torch.zeros(5, 26)
+    bias[torch.arange(5), torch.tensor([3, 2, 1, 0, 0])] = math.log(3)
+    head.mlp[-1].bias.data = bias.reshape(-1)
+    z = torch.randn(2, 32)
+    # One genome whose counts rank to (3, 2, 1, 0, 0): all five right; one to (4, 2, 0, 0, 0).
+    counts = torch.tensor([[2, 0, 3, 0, 1], [0, 4, 2, 0, 0]])
+    ce, exact = head.loss(z, counts)
+    right, wrong = math.log(28 / 3), math.log(3 + 25)  # wrong class: logit 0 of the same sum
+    # Genome 2, ranks: 4 (class 3 has the log 3: wrong), 2 (right), 0 (class 1 favoured:
+    # wrong), 0 (right), 0 (right).
+    expected = (5 * right + wrong + right + wrong + right + right) / 10
+    assert float(ce.detach()) == pytest.approx(expected, rel=1e-6)
+    assert exact == 0.5
+
+
+def test_only_a_positive_topology_weight_builds_the_head(batch):
+    assert GenomeNet(get_config("paper")).topology_head is None
+    net = GenomeNet(get_config("tiny"))
+    assert net.topology_head is not None
+    parts = net.loss(batch, torch.Generator().manual_seed(0))
+    # A fresh head is near uniform over the 26 counts.
+    assert parts.topology == pytest.approx(math.log(26), rel=0.1)
+    off = GenomeNet(get_config("tiny").replace(train={"topology_weight": 0.0}))
+    assert off.loss(batch, torch.Generator().manual_seed(0)).topology == 0.0

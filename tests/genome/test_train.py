@@ -114,3 +114,20 @@ def test_canonical_tokens_switch_at_resume_is_recorded_and_changes_the_targets(t
     assert (canon != token_array(ds)).any()
     with pytest.raises(ValueError, match="change a resumed run"):
         train(cfg, tmp_path / "d", data_root=tiny_data, progress=False, canonical_tokens=True)
+
+
+def test_resume_upgrades_a_metrics_file_written_before_new_columns(tiny_data, tmp_path):
+    cfg = get_config("tiny")
+    train(cfg, tmp_path / "r", data_root=tiny_data, progress=False, max_steps=3)
+    path = tmp_path / "r" / "metrics.csv"
+    old = [{k: v for k, v in r.items() if not k.startswith("topology")} for r in csv.DictReader(path.open())]
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(old[0]))
+        w.writeheader()
+        w.writerows(old)
+    train(cfg, tmp_path / "r", data_root=tiny_data, progress=False, resume=True)
+    rows = list(csv.DictReader(path.open()))
+    assert [int(r["step"]) for r in rows] == list(range(1, cfg.train.steps + 1))
+    assert [r["topology"] for r in rows[:3]] == ["0"] * 3
+    assert all(float(r["topology"]) > 0 for r in rows[3:])
+    assert [r["loss"] for r in rows[:3]] == [r["loss"] for r in old]
