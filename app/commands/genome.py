@@ -100,10 +100,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     v.add_argument("--n-best-of", type=positive_int, default=200, help="test designs for best-of-K")
     v.add_argument(
-        "--n-decoder-alone",
+        "--n-topology-head",
         type=positive_int,
         default=500,
-        help="test designs decoded without the topology head's plan (models with a head)",
+        help="test designs decoded with and without the topology head's plan (models with a head)",
     )
     v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
     v.set_defaults(func=_eval)
@@ -281,7 +281,7 @@ def _eval(args: argparse.Namespace) -> int:
             n_topology=args.n_topology,
             best_of=args.best_of,
             n_best_of=args.n_best_of,
-            n_decoder_alone=args.n_decoder_alone,
+            n_topology_head=args.n_topology_head,
             log=lambda m: print(m, file=sys.stderr),
         )
     except (ValueError, FileNotFoundError) as exc:

@@ -144,6 +144,30 @@ def _geometric_valid(designs: list[Design]) -> np.ndarray:
     return np.array([compile_design(d, resolution=128).geometric_valid for d in designs])
 
 
+def _reconstruction(model: GenomeModel, z: np.ndarray, designs: list[Design], *, plan_topology: bool) -> dict:
+    """Reconstruction measures of ``designs`` from their genomes ``z``, decoded with or
+    without the topology head's plan: appendage, joint and topology accuracy and validity
+    (grammar masking only), valid-and-same-topology with geometric masking."""
+    dec = [
+        tokens_to_design(s)
+        for s in model.decode_tokens(z, geometric_masking=False, plan_topology=plan_topology)
+    ]
+    geo = [tokens_to_design(s) for s in model.decode_tokens(z, plan_topology=plan_topology)]
+    return {
+        "appendage_accuracy": float(
+            np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)])
+        ),
+        "joint_accuracy": float(
+            np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)])
+        ),
+        "topology_accuracy_reconstruction": float(np.mean(_same_topology(designs, dec))),
+        "validity": float(np.mean(_geometric_valid(dec))),
+        "valid_same_topology_geometric_masking": float(
+            np.mean(_geometric_valid(geo) & _same_topology(designs, geo))
+        ),
+    }
+
+
 def evaluate(
     model: GenomeModel,
     *,
@@ -153,7 +177,7 @@ def evaluate(
     n_topology: int | None = None,
     best_of: int = 8,
     n_best_of: int = 200,
-    n_decoder_alone: int = 500,
+    n_topology_head: int = 500,
     seed: int = 0,
     log=None,
 ) -> dict:
@@ -168,10 +192,10 @@ def evaluate(
     ``best_of`` > 1 also measures valid-and-same-topology for ``GenomeModel.decode(...,
     best_of=K)`` on the first ``n_best_of`` test designs (K decodes each, so a subset).
 
-    For a model with a topology head, decoding follows the head's plan (the default of
-    :meth:`GenomeModel.decode`); ``details["topology_head"]`` then gives the share of test
-    designs whose plan is their topology, and the reconstruction metrics of the decoder
-    alone (``plan_topology=False``) on the first ``n_decoder_alone`` test designs.
+    For a model with a topology head, ``details["topology_head"]`` gives the share of test
+    designs whose plan is their topology, and the reconstruction measures on the first
+    ``n_topology_head`` test designs decoded both ways: with the head's plan and by the
+    decoder alone.
     """
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -214,42 +238,19 @@ def evaluate(
     plan = model.topology_plan(z)
     if plan is not None:
         t = time.perf_counter()
-        nf = min(n_decoder_alone, len(test))
-        free = [
-            tokens_to_design(s)
-            for s in model.decode_tokens(z[:nf], geometric_masking=False, plan_topology=False)
-        ]
-        free_geo = [tokens_to_design(s) for s in model.decode_tokens(z[:nf], plan_topology=False)]
+        nf = min(n_topology_head, len(test))
         planned = [tuple(int(n) for n in row if n) for row in plan]
         head = {
             "plan_accuracy": float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)])),
-            "decoder_alone": {
-                "n": nf,
-                "appendage_accuracy": float(
-                    np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, free, strict=False)])
-                ),
-                "joint_accuracy": float(
-                    np.mean([a.n_joints == b.n_joints for a, b in zip(designs, free, strict=False)])
-                ),
-                "topology_accuracy_reconstruction": float(np.mean(_same_topology(designs[:nf], free))),
-                "validity": float(np.mean(_geometric_valid(free))),
-                "valid_same_topology_geometric_masking": float(
-                    np.mean(_geometric_valid(free_geo) & _same_topology(designs[:nf], free_geo))
-                ),
-                "planned_on_same_designs": {
-                    "topology_accuracy_reconstruction": float(
-                        np.mean(_same_topology(designs[:nf], dec[:nf]))
-                    ),
-                    "valid_same_topology_geometric_masking": float(
-                        np.mean((valid_geo_rows & same_topo_geo)[:nf])
-                    ),
-                },
-            },
+            "n": nf,
+            "planned": _reconstruction(model, z[:nf], designs[:nf], plan_topology=True),
+            "decoder_alone": _reconstruction(model, z[:nf], designs[:nf], plan_topology=False),
         }
-        timings["decoder_alone_s"] = time.perf_counter() - t
+        timings["topology_head_s"] = time.perf_counter() - t
         say(
-            f"topology head: plan right for {head['plan_accuracy']:.3f}; decoder alone (first {nf}): "
-            f"same topology {head['decoder_alone']['topology_accuracy_reconstruction']:.3f}"
+            f"topology head: plan right for {head['plan_accuracy']:.3f}; first {nf}, same topology "
+            f"planned {head['planned']['topology_accuracy_reconstruction']:.3f}, "
+            f"decoder alone {head['decoder_alone']['topology_accuracy_reconstruction']:.3f}"
         )
 
     best = None
@@ -351,12 +352,16 @@ def format_table(metrics: dict, details: dict | None = None) -> str:
     lines.append("| this model | " + " | ".join(cells) + " |")
     head_details = (details or {}).get("topology_head")
     if head_details:
-        alone = head_details["decoder_alone"]
         lines.append(
             f"\nTopology head: plan = true topology for {head_details['plan_accuracy']:.2f} of test designs. "
-            f"Decoder alone (no plan, first {alone['n']}): app. {alone['appendage_accuracy']:.2f}, "
-            f"joint {alone['joint_accuracy']:.2f}, valid {alone['validity']:.2f}, same topology "
-            f"{alone['topology_accuracy_reconstruction']:.2f} (with the plan: "
-            f"{alone['planned_on_same_designs']['topology_accuracy_reconstruction']:.2f})."
+            f"First {head_details['n']} test designs:"
         )
+        for name in ("planned", "decoder_alone"):
+            r = head_details[name]
+            lines.append(
+                f"- {name.replace('_', ' ')}: app. {r['appendage_accuracy']:.2f}, "
+                f"joint {r['joint_accuracy']:.2f}, "
+                f"same topology {r['topology_accuracy_reconstruction']:.2f}, valid {r['validity']:.2f}, "
+                f"valid and same topology (geom. mask) {r['valid_same_topology_geometric_masking']:.2f}"
+            )
     return "\n".join(lines)

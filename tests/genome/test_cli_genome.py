@@ -115,7 +115,7 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
             "3",
             "--n-best-of",
             "4",
-            "--n-decoder-alone",
+            "--n-topology-head",
             "5",
             "--json",
             str(out),
@@ -150,7 +150,7 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
         float(np.mean([p == d.topology for p, d in zip(plans, test.designs(), strict=True)])), abs=1e-12
     )
     alone = head["decoder_alone"]
-    assert alone["n"] == 5
+    assert head["n"] == 5
     free = model.decode(model.encode_set(test)[:5], geometric_masking=False, plan_topology=False)
     assert alone["joint_accuracy"] == pytest.approx(
         float(np.mean([a.n_joints == b.n_joints for a, b in zip(test.designs(), free, strict=False)])),
