@@ -77,9 +77,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--no-geometric-masking", action="store_true", help="grammar masking only")
     c.add_argument("--sample", action="store_true", help="sample tokens instead of greedy decoding")
     c.add_argument(
-        "--no-topology-plan",
+        "--topology-plan",
         action="store_true",
-        help="let the decoder's own tokens set the topology (default: the topology head plans it)",
+        help="let the topology head fix the topology (default: the decoder's own tokens set it)",
     )
     c.add_argument(
         "--best-of",
@@ -257,7 +257,7 @@ def _decode(args: argparse.Namespace) -> int:
         greedy=not args.sample,
         seed=args.seed,
         best_of=args.best_of,
-        plan_topology=not args.no_topology_plan,
+        plan_topology=args.topology_plan,
     )[0]
     if args.out is not None:
         write_json(args.out, design.to_dict())

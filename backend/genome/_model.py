@@ -166,13 +166,15 @@ class GenomeModel:
         seed: int | None = None,
         batch_size: int = 64,
         temperature: float = 1.0,
-        plan_topology: bool = True,
+        plan_topology: bool = False,
     ) -> np.ndarray:
         """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,).
 
         ``plan_topology``: for a model with a topology head, the head fixes each genome's
-        topology and the decoder writes the body to it; False (or a model without a head)
-        leaves the topology to the decoder's own tokens."""
+        topology and the decoder writes the body to it. Off by default: the decoder's own
+        control tokens measured better (shipped model, first 500 test designs: same
+        topology 0.73 by the decoder against 0.64 planned); the head's value is in
+        training, where it sharpens the topology in z."""
         a = self._genome_rows(z)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         if not greedy and gen is None:
@@ -213,7 +215,7 @@ class GenomeModel:
         greedy: bool = True,
         seed: int | None = None,
         best_of: int = 1,
-        plan_topology: bool = True,
+        plan_topology: bool = False,
     ) -> list[Design]:
         """Designs of genomes ``z`` (N, 32) or (32,) (normalised first for the sphere latent).
 

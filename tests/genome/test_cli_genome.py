@@ -49,11 +49,9 @@ def test_encode_then_decode_round_trip(tiny_run, design_file, tmp_path, capsys):
     assert main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--best-of", "3"]) == 0
     want = GenomeModel.load(tiny_run).decode(np.asarray(z), best_of=3)[0]
     assert Design.from_json(capsys.readouterr().out).to_json() == want.to_json()
-    assert (
-        main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--no-topology-plan"]) == 0
-    )
-    free = GenomeModel.load(tiny_run).decode(np.asarray(z), plan_topology=False)[0]
-    assert Design.from_json(capsys.readouterr().out).to_json() == free.to_json()
+    assert main(["genome", "decode", "--z", str(zf), "--checkpoint", str(tiny_run), "--topology-plan"]) == 0
+    planned = GenomeModel.load(tiny_run).decode(np.asarray(z), plan_topology=True)[0]
+    assert Design.from_json(capsys.readouterr().out).to_json() == planned.to_json()
 
 
 @pytest.mark.parametrize(

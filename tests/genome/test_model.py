@@ -118,10 +118,10 @@ def test_the_topology_head_plans_the_decoded_topology(model):
     z = np.random.default_rng(3).normal(size=(12, 32)).astype(np.float32)
     plan = model.topology_plan(z)
     assert plan.shape == (12, 5) and (plan[:, 0] >= 1).all() and (np.diff(plan, axis=1) <= 0).all()
-    out = model.decode(z, geometric_masking=False)
+    out = model.decode(z, geometric_masking=False, plan_topology=True)
     assert [d.topology for d in out] == [tuple(int(n) for n in row if n) for row in plan]
-    # Without the plan the decoder's own control tokens decide: plain grammar-masked decoding.
-    free = model.decode_tokens(z, geometric_masking=False, plan_topology=False)
+    # By default the decoder's own control tokens decide: plain grammar-masked decoding.
+    free = model.decode_tokens(z, geometric_masking=False)
     unit = torch.from_numpy(z / np.linalg.norm(z, axis=1, keepdims=True))
     np.testing.assert_array_equal(free, generate(model.net.decoder, unit, geometric=False))
 
