@@ -144,28 +144,39 @@ def _geometric_valid(designs: list[Design]) -> np.ndarray:
     return np.array([compile_design(d, resolution=128).geometric_valid for d in designs])
 
 
-def _reconstruction(model: GenomeModel, z: np.ndarray, designs: list[Design], *, plan_topology: bool) -> dict:
-    """Reconstruction measures of ``designs`` from their genomes ``z``, decoded with or
-    without the topology head's plan: appendage, joint and topology accuracy and validity
-    (grammar masking only), valid-and-same-topology with geometric masking."""
-    dec = [
-        tokens_to_design(s)
-        for s in model.decode_tokens(z, geometric_masking=False, plan_topology=plan_topology)
-    ]
-    geo = [tokens_to_design(s) for s in model.decode_tokens(z, plan_topology=plan_topology)]
+def _decoded(
+    model: GenomeModel, z: np.ndarray, *, geometric: bool, plan_topology: bool = False
+) -> list[Design]:
+    """Greedy decodes of ``z``, in the batch size that is cheapest for the masking."""
+    batch = GEOMETRIC_DECODE_BATCH if geometric else DECODE_BATCH
+    tokens = model.decode_tokens(
+        z, geometric_masking=geometric, batch_size=batch, plan_topology=plan_topology
+    )
+    return [tokens_to_design(s) for s in tokens]
+
+
+def _reconstruction_rows(
+    designs: list[Design], dec: list[Design], geo: list[Design]
+) -> dict[str, np.ndarray]:
+    """Per design (N,) bool, from its decodes with grammar masking only (``dec``) and with
+    geometric masking (``geo``): appendage count, joint count and topology kept, valid,
+    valid with geometric masking, and valid *and* same topology with geometric masking
+    (what a user of encode → decode gets)."""
+    valid_geo = _geometric_valid(geo)
     return {
-        "appendage_accuracy": float(
-            np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)])
+        "appendage_accuracy": np.array(
+            [a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)]
         ),
-        "joint_accuracy": float(
-            np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)])
-        ),
-        "topology_accuracy_reconstruction": float(np.mean(_same_topology(designs, dec))),
-        "validity": float(np.mean(_geometric_valid(dec))),
-        "valid_same_topology_geometric_masking": float(
-            np.mean(_geometric_valid(geo) & _same_topology(designs, geo))
-        ),
+        "joint_accuracy": np.array([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)]),
+        "topology_accuracy_reconstruction": _same_topology(designs, dec),
+        "validity": _geometric_valid(dec),
+        "validity_geometric_masking": valid_geo,
+        "valid_same_topology_geometric_masking": valid_geo & _same_topology(designs, geo),
     }
+
+
+def _shares(rows: dict[str, np.ndarray], n: int | None = None) -> dict[str, float]:
+    return {k: float(np.mean(v[:n])) for k, v in rows.items()}
 
 
 def evaluate(
@@ -211,28 +222,19 @@ def evaluate(
     say(f"encoded {len(z)} test designs")
 
     t = time.perf_counter()
-    dec = [
-        tokens_to_design(s) for s in model.decode_tokens(z, geometric_masking=False, batch_size=DECODE_BATCH)
-    ]
+    dec = _decoded(model, z, geometric=False)
     timings["decode_s"] = time.perf_counter() - t
-    app_acc = float(np.mean([a.n_appendages == b.n_appendages for a, b in zip(designs, dec, strict=True)]))
-    joint_acc = float(np.mean([a.n_joints == b.n_joints for a, b in zip(designs, dec, strict=True)]))
-    topo_acc = float(np.mean(_same_topology(designs, dec)))
-    valid = float(np.mean(_geometric_valid(dec)))
-    say(f"reconstruction: appendages {app_acc:.3f}, joints {joint_acc:.3f}, validity {valid:.3f}")
-
     t = time.perf_counter()
-    dec_geo = [
-        tokens_to_design(s)
-        for s in model.decode_tokens(z, geometric_masking=True, batch_size=GEOMETRIC_DECODE_BATCH)
-    ]
+    dec_geo = _decoded(model, z, geometric=True)
     timings["decode_geometric_s"] = time.perf_counter() - t
-    valid_geo_rows = _geometric_valid(dec_geo)
-    valid_geo = float(np.mean(valid_geo_rows))
-    # What a user of encode → decode gets: a valid design with the original's topology.
-    same_topo_geo = _same_topology(designs, dec_geo)
-    valid_same_topo_geo = float(np.mean(valid_geo_rows & same_topo_geo))
-    say(f"validity with geometric masking {valid_geo:.3f}; valid and same topology {valid_same_topo_geo:.3f}")
+    rows = _reconstruction_rows(designs, dec, dec_geo)
+    rec = _shares(rows)
+    say(
+        f"reconstruction: appendages {rec['appendage_accuracy']:.3f}, joints {rec['joint_accuracy']:.3f}, "
+        f"validity {rec['validity']:.3f}; with geometric masking: validity "
+        f"{rec['validity_geometric_masking']:.3f}, valid and same topology "
+        f"{rec['valid_same_topology_geometric_masking']:.3f}"
+    )
 
     head = None
     plan = model.topology_plan(z)
@@ -240,11 +242,16 @@ def evaluate(
         t = time.perf_counter()
         nf = min(n_topology_head, len(test))
         planned = [tuple(int(n) for n in row if n) for row in plan]
+        planned_rows = _reconstruction_rows(
+            designs[:nf],
+            _decoded(model, z[:nf], geometric=False, plan_topology=True),
+            _decoded(model, z[:nf], geometric=True, plan_topology=True),
+        )
         head = {
             "plan_accuracy": float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)])),
             "n": nf,
-            "planned": _reconstruction(model, z[:nf], designs[:nf], plan_topology=True),
-            "decoder_alone": _reconstruction(model, z[:nf], designs[:nf], plan_topology=False),
+            "planned": _shares(planned_rows),
+            "decoder_alone": _shares(rows, nf),
         }
         timings["topology_head_s"] = time.perf_counter() - t
         say(
@@ -263,7 +270,7 @@ def evaluate(
             "k": best_of,
             "n": nb,
             "valid_same_topology": float(np.mean(ok)),
-            "greedy_on_same_designs": float(np.mean((valid_geo_rows & same_topo_geo)[:nb])),
+            "greedy_on_same_designs": _shares(rows, nb)["valid_same_topology_geometric_masking"],
         }
         timings["best_of_s"] = time.perf_counter() - t
         say(f"best of {best_of} (first {nb}): valid and same topology {best['valid_same_topology']:.3f}")
@@ -291,10 +298,7 @@ def evaluate(
         topo = topo.subset(take)
     zt = model.encode_set(topo)
     topo_designs = topo.designs()
-    dec_t = [
-        tokens_to_design(s).topology
-        for s in model.decode_tokens(zt, geometric_masking=False, batch_size=DECODE_BATCH)
-    ]
+    dec_t = [d.topology for d in _decoded(model, zt, geometric=False)]
     nn10 = knn(zt, 10)
     topo_nn = topology_knn_accuracy(nn10, [d.topology for d in topo_designs], dec_t)
     length_r = knn_pearson(nn10, topo.length_m)
@@ -303,10 +307,10 @@ def evaluate(
     say(f"10-NN: topology {topo_nn:.3f}, length r {length_r:.3f}, volume r {volume_r:.3f}")
 
     metrics = {
-        "appendage_accuracy": app_acc,
-        "joint_accuracy": joint_acc,
-        "validity": valid,
-        "validity_geometric_masking": valid_geo,
+        "appendage_accuracy": rec["appendage_accuracy"],
+        "joint_accuracy": rec["joint_accuracy"],
+        "validity": rec["validity"],
+        "validity_geometric_masking": rec["validity_geometric_masking"],
         "recall_at_1": r1,
         "edit_rho": float(rho_ok.mean()),
         "topology_10nn_accuracy": topo_nn,
@@ -317,8 +321,8 @@ def evaluate(
     details = {
         "edit_rho_std": float(rho_ok.std()),
         "edit_rho_designs": int(len(rho_ok)),
-        "topology_accuracy_reconstruction": topo_acc,
-        "valid_same_topology_geometric_masking": valid_same_topo_geo,
+        "topology_accuracy_reconstruction": rec["topology_accuracy_reconstruction"],
+        "valid_same_topology_geometric_masking": rec["valid_same_topology_geometric_masking"],
         "best_of": best,
         "topology_head": head,
         "n_test": len(test),
