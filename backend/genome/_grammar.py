@@ -150,7 +150,7 @@ class GrammarBatch:
         return self._mask.copy()
 
     def _planned_token(self) -> np.ndarray | None:
-        """(B,) the token the plan writes at this position (-1: no constraint), or None."""
+        """(B,) the token the plan writes at this position, or None where it fixes none."""
         assert self.plan is not None
         pos = self.position
         n_plan = (self.plan > 0).sum(1)

@@ -180,11 +180,12 @@ class GenomeModel:
         if not greedy and gen is None:
             gen = torch.Generator().manual_seed(int(np.random.SeedSequence().entropy % 2**63))
         zt = torch.from_numpy(a.astype(np.float32))
+        head = self.net.topology_head  # rows are checked and normalised: plan them directly
         parts = []
         for s in range(0, len(zt), batch_size):
             rows = zt[s : s + batch_size]
             with _threads(1 if len(rows) <= SMALL_DECODE_BATCH else torch.get_num_threads()):
-                plan = self.topology_plan(rows) if plan_topology else None
+                plan = head.plan(rows) if plan_topology and head is not None else None
                 parts.append(
                     generate(
                         self.net.decoder,

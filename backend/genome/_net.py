@@ -179,7 +179,7 @@ class GenomeNet(nn.Module):
             # The augmented copy (its counts changed by any segment removal) is a second,
             # free sample of the same task.
             topo, topo_acc = self.topology_head.loss(z, batch.counts)
-            if z2 is not None and copy is not None:
+            if copy is not None:
                 topo2, _ = self.topology_head.loss(z2, copy.counts)
                 topo = 0.5 * (topo + topo2)
         # Sort by length and split so each chunk pads only to its own longest sequence.
