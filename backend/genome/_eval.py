@@ -179,6 +179,21 @@ def _shares(rows: dict[str, np.ndarray], n: int | None = None) -> dict[str, floa
     return {k: float(np.mean(v[:n])) for k, v in rows.items()}
 
 
+def _split_by_original_validity(designs: list[Design], rows: dict[str, np.ndarray]) -> dict:
+    """The reconstruction shares over the test designs that are geometrically valid themselves
+    and over those that are not (sampled designs leave the grid or overlap ~60 % of the time;
+    a body that does not fit can keep its topology under geometric masking only by changing
+    shape, so the two groups answer different questions)."""
+    ok = _geometric_valid(designs)
+    out: dict = {"share_valid": float(ok.mean())}
+    for name, sel in (("valid", ok), ("invalid", ~ok)):
+        out[name] = {
+            "n": int(sel.sum()),
+            **({k: float(np.mean(v[sel])) for k, v in rows.items()} if sel.any() else {}),
+        }
+    return out
+
+
 def evaluate(
     model: GenomeModel,
     *,
@@ -196,7 +211,9 @@ def evaluate(
 
     ``details`` adds the share of reconstructions with the original's topology (grammar
     masking only) and the share that are valid *and* keep the topology with geometric
-    masking (the studio's and the CLI's default decoding).
+    masking (the studio's and the CLI's default decoding); ``by_original_validity`` gives
+    all reconstruction shares again over the test designs that are geometrically valid
+    themselves and over the rest.
 
     ``n_edit`` (default ``n_test``) and ``n_topology`` (default: the whole topology set,
     taken evenly over its shards) reduce the work when time is short; they are reported.
@@ -229,11 +246,14 @@ def evaluate(
     timings["decode_geometric_s"] = time.perf_counter() - t
     rows = _reconstruction_rows(designs, dec, dec_geo)
     rec = _shares(rows)
+    by_validity = _split_by_original_validity(designs, rows)
     say(
         f"reconstruction: appendages {rec['appendage_accuracy']:.3f}, joints {rec['joint_accuracy']:.3f}, "
         f"validity {rec['validity']:.3f}; with geometric masking: validity "
         f"{rec['validity_geometric_masking']:.3f}, valid and same topology "
-        f"{rec['valid_same_topology_geometric_masking']:.3f}"
+        f"{rec['valid_same_topology_geometric_masking']:.3f} (of the "
+        f"{by_validity['valid']['n']} valid test designs: "
+        f"{by_validity['valid'].get('valid_same_topology_geometric_masking', float('nan')):.3f})"
     )
 
     head = None
@@ -323,6 +343,7 @@ def evaluate(
         "edit_rho_designs": int(len(rho_ok)),
         "topology_accuracy_reconstruction": rec["topology_accuracy_reconstruction"],
         "valid_same_topology_geometric_masking": rec["valid_same_topology_geometric_masking"],
+        "by_original_validity": by_validity,
         "best_of": best,
         "topology_head": head,
         "n_test": len(test),
@@ -354,6 +375,18 @@ def format_table(metrics: dict, details: dict | None = None) -> str:
     if details and "edit_rho_std" in details:
         cells[5] = f"{metrics['edit_rho']:.2f} ± {details['edit_rho_std']:.2f}"
     lines.append("| this model | " + " | ".join(cells) + " |")
+    split = (details or {}).get("by_original_validity")
+    if split:
+        key = "valid_same_topology_geometric_masking"
+        lines.append(
+            f"\nValid and same topology (geom. mask): {details[key]:.2f} of all test designs; "
+            + "; ".join(
+                f"{split[g][key]:.2f} of the {split[g]['n']} {g} ones"
+                for g in ("valid", "invalid")
+                if split[g]["n"]
+            )
+            + "."
+        )
     head_details = (details or {}).get("topology_head")
     if head_details:
         lines.append(

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from backend.compiler import compile_design
 from backend.design import Design, sample_designs
 from backend.genome import GenomeModel
 from backend.genome._data import load_split
@@ -136,6 +137,15 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     same_rows = np.array([a.topology == b.topology for a, b in zip(test.designs(), decoded, strict=True)])
     same = same_rows.mean()
     assert details["valid_same_topology_geometric_masking"] == pytest.approx(float(same), abs=1e-12)
+    split = details["by_original_validity"]
+    fits = np.array([compile_design(d, resolution=128).geometric_valid for d in test.designs()])
+    assert split["share_valid"] == pytest.approx(float(fits.mean()), abs=1e-12)
+    assert (split["valid"]["n"], split["invalid"]["n"]) == (int(fits.sum()), int((~fits).sum()))
+    for group, sel in (("valid", fits), ("invalid", ~fits)):
+        if sel.any():
+            assert split[group]["valid_same_topology_geometric_masking"] == pytest.approx(
+                float(same_rows[sel].mean()), abs=1e-12
+            )
     best = details["best_of"]
     assert (best["k"], best["n"]) == (3, 4)
     assert best["greedy_on_same_designs"] == pytest.approx(float(np.mean(same_rows[:4])), abs=1e-12)
@@ -156,5 +166,6 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     )
     text = capsys.readouterr().out
     assert "Ours (200k)" in text and "this model" in text and "Topology head: plan" in text
+    assert "Valid and same topology (geom. mask)" in text
     rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])
     _one_line_error(capsys, 2, rc, "fewer than --n-test")
