@@ -175,8 +175,9 @@ def _reconstruction_rows(
     }
 
 
-def _shares(rows: dict[str, np.ndarray], n: int | None = None) -> dict[str, float]:
-    return {k: float(np.mean(v[:n])) for k, v in rows.items()}
+def _shares(rows: dict[str, np.ndarray], take: slice | np.ndarray = slice(None)) -> dict[str, float]:
+    """Mean of each per-design row over the designs ``take`` selects (a slice or a mask)."""
+    return {k: float(np.mean(v[take])) for k, v in rows.items()}
 
 
 def _split_by_original_validity(designs: list[Design], rows: dict[str, np.ndarray]) -> dict:
@@ -187,10 +188,7 @@ def _split_by_original_validity(designs: list[Design], rows: dict[str, np.ndarra
     ok = _geometric_valid(designs)
     out: dict = {"share_valid": float(ok.mean())}
     for name, sel in (("valid", ok), ("invalid", ~ok)):
-        out[name] = {
-            "n": int(sel.sum()),
-            **({k: float(np.mean(v[sel])) for k, v in rows.items()} if sel.any() else {}),
-        }
+        out[name] = {"n": int(sel.sum()), **(_shares(rows, sel) if sel.any() else {})}
     return out
 
 
@@ -246,7 +244,9 @@ def evaluate(
     timings["decode_geometric_s"] = time.perf_counter() - t
     rows = _reconstruction_rows(designs, dec, dec_geo)
     rec = _shares(rows)
+    t = time.perf_counter()
     by_validity = _split_by_original_validity(designs, rows)
+    timings["original_validity_s"] = time.perf_counter() - t
     say(
         f"reconstruction: appendages {rec['appendage_accuracy']:.3f}, joints {rec['joint_accuracy']:.3f}, "
         f"validity {rec['validity']:.3f}; with geometric masking: validity "
@@ -271,7 +271,7 @@ def evaluate(
             "plan_accuracy": float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)])),
             "n": nf,
             "planned": _shares(planned_rows),
-            "decoder_alone": _shares(rows, nf),
+            "decoder_alone": _shares(rows, slice(nf)),
         }
         timings["topology_head_s"] = time.perf_counter() - t
         say(
@@ -290,7 +290,7 @@ def evaluate(
             "k": best_of,
             "n": nb,
             "valid_same_topology": float(np.mean(ok)),
-            "greedy_on_same_designs": _shares(rows, nb)["valid_same_topology_geometric_masking"],
+            "greedy_on_same_designs": _shares(rows, slice(nb))["valid_same_topology_geometric_masking"],
         }
         timings["best_of_s"] = time.perf_counter() - t
         say(f"best of {best_of} (first {nb}): valid and same topology {best['valid_same_topology']:.3f}")

@@ -141,11 +141,23 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     fits = np.array([compile_design(d, resolution=128).geometric_valid for d in test.designs()])
     assert split["share_valid"] == pytest.approx(float(fits.mean()), abs=1e-12)
     assert (split["valid"]["n"], split["invalid"]["n"]) == (int(fits.sum()), int((~fits).sum()))
+    assert 0 < fits.sum() < len(fits)  # both groups are measured
     for group, sel in (("valid", fits), ("invalid", ~fits)):
-        if sel.any():
-            assert split[group]["valid_same_topology_geometric_masking"] == pytest.approx(
-                float(same_rows[sel].mean()), abs=1e-12
-            )
+        assert split[group]["valid_same_topology_geometric_masking"] == pytest.approx(
+            float(same_rows[sel].mean()), abs=1e-12
+        )
+    # Every share of the two groups, weighted by their sizes, gives the whole set's.
+    overall = {**metrics, **details}
+    for key in (
+        "appendage_accuracy",
+        "joint_accuracy",
+        "topology_accuracy_reconstruction",
+        "validity",
+        "validity_geometric_masking",
+        "valid_same_topology_geometric_masking",
+    ):
+        pooled = sum(split[g]["n"] * split[g][key] for g in ("valid", "invalid")) / len(fits)
+        assert pooled == pytest.approx(overall[key], abs=1e-12), key
     best = details["best_of"]
     assert (best["k"], best["n"]) == (3, 4)
     assert best["greedy_on_same_designs"] == pytest.approx(float(np.mean(same_rows[:4])), abs=1e-12)
