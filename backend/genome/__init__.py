@@ -1,7 +1,12 @@
-"""The latent genome: design tokens, grammar, geometric masking, encoder/decoder model."""
+"""The latent genome: design tokens, grammar, geometric masking, encoder/decoder model.
 
-from backend.genome._checkpoint import SHIPPED_MODEL as SHIPPED_MODEL
-from backend.genome._checkpoint import export_model as export_model
+The torch-backed names (the model, training, checkpoints) load on first use, so the
+sphere math, tokens and grammar import without torch (the API checks genomes with them
+even where the genome model is not installed).
+"""
+
+from typing import TYPE_CHECKING, Any
+
 from backend.genome._config import ABLATIONS as ABLATIONS
 from backend.genome._config import PROFILES as PROFILES
 from backend.genome._config import DataConfig as DataConfig
@@ -24,12 +29,14 @@ from backend.genome._grammar import GrammarError as GrammarError
 from backend.genome._grammar import accepts as accepts
 from backend.genome._grammar import allowed_next as allowed_next
 from backend.genome._grammar import sample_sequences as sample_sequences
-from backend.genome._model import GenomeModel as GenomeModel
-from backend.genome._slerp import LATENT_DIM as LATENT_DIM
-from backend.genome._slerp import check_genomes as check_genomes
-from backend.genome._slerp import random_genome as random_genome
-from backend.genome._slerp import slerp as slerp
-from backend.genome._slerp import slerp4 as slerp4
+from backend.genome._sphere import LATENT_DIM as LATENT_DIM
+from backend.genome._sphere import check_genome as check_genome
+from backend.genome._sphere import check_genomes as check_genomes
+from backend.genome._sphere import nudge as nudge
+from backend.genome._sphere import project_to_sphere as project_to_sphere
+from backend.genome._sphere import random_genome as random_genome
+from backend.genome._sphere import slerp as slerp
+from backend.genome._sphere import slerp4 as slerp4
 from backend.genome._tokens import ACTIVATION_POSITIONS as ACTIVATION_POSITIONS
 from backend.genome._tokens import BOS as BOS
 from backend.genome._tokens import EOS as EOS
@@ -52,5 +59,29 @@ from backend.genome._tokens import design_to_tokens as design_to_tokens
 from backend.genome._tokens import designs_to_tokens as designs_to_tokens
 from backend.genome._tokens import pad_batch as pad_batch
 from backend.genome._tokens import tokens_to_design as tokens_to_design
-from backend.genome._train import TrainResult as TrainResult
-from backend.genome._train import train as train
+
+if TYPE_CHECKING:
+    from backend.genome._checkpoint import SHIPPED_MODEL as SHIPPED_MODEL
+    from backend.genome._checkpoint import export_model as export_model
+    from backend.genome._model import GenomeModel as GenomeModel
+    from backend.genome._train import TrainResult as TrainResult
+    from backend.genome._train import train as train
+
+_LAZY = {
+    "SHIPPED_MODEL": "backend.genome._checkpoint",
+    "export_model": "backend.genome._checkpoint",
+    "GenomeModel": "backend.genome._model",
+    "TrainResult": "backend.genome._train",
+    "train": "backend.genome._train",
+}
+"""Torch-backed names → the module that defines them (imported on first access)."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

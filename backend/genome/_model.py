@@ -23,7 +23,7 @@ from backend.genome._data import DesignSet
 from backend.genome._decoder import Decoder
 from backend.genome._grammar import GrammarBatch
 from backend.genome._net import GenomeNet
-from backend.genome._slerp import check_genomes
+from backend.genome._sphere import check_genomes, project_to_sphere
 from backend.genome._tokens import BOS, MAX_LEN, PAD, tokens_to_design
 
 
@@ -153,9 +153,7 @@ class GenomeModel:
     def _genome_rows(self, z: np.ndarray) -> np.ndarray:
         """Checked genomes (N, D) float64, on the sphere for the ``sphere`` latent."""
         a = check_genomes(z, dim=self.latent_dim)
-        if self.config.train.latent == "sphere":
-            a = a / np.linalg.norm(a, axis=1, keepdims=True)
-        return a
+        return project_to_sphere(a, dim=self.latent_dim) if self.config.train.latent == "sphere" else a
 
     def decode_tokens(
         self,
