@@ -1,0 +1,106 @@
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+
+from backend.jobs import ProcessExecutor, ThreadExecutor, Worker
+from tests.jobs._kinds import read_steps
+
+
+@pytest.mark.parametrize("executor_cls", [ThreadExecutor, ProcessExecutor])
+def test_the_same_jobs_run_on_thread_and_process_executors(store, executor_cls):
+    echo = store.submit("test.echo", {"x": 1})
+    count = store.submit("test.counter", {"n": 4})
+    fail = store.submit("test.fail", {"message": "nope"})
+    with executor_cls(2) as ex:
+        Worker(store, executor=ex, max_cpu_jobs=2, poll_s=0.02).run(until_idle=True)
+    e = store.get(echo.id)
+    assert e.state == "done" and e.result["params"] == {"x": 1} and e.result["attempt"] == 1
+    assert (e.result["pid"] == os.getpid()) == (executor_cls is ThreadExecutor)
+    assert e.progress.to_dict() == {"stage": "echo", "fraction": 1.0, "message": "done"}
+    c = store.get(count.id)
+    assert c.result == {"count": 4, "resumed_from": 0, "attempt": 1}
+    assert [s[1] for s in read_steps(c.run_dir)] == [1, 2, 3, 4]
+    f = store.get(fail.id)
+    assert f.state == "failed" and f.error == "RuntimeError: nope"
+    logs = [ev.payload["line"] for ev in store.events(job_id=fail.id) if ev.type == "log"]
+    assert len(logs) == 1 and "Traceback" in logs[0] and "RuntimeError: nope" in logs[0]
+
+
+def test_light_jobs_run_on_the_light_executor_beside_cpu_jobs(store):
+    light = store.submit("test.echo", cpu=False)
+    with ThreadExecutor(1) as ex:
+        Worker(store, executor=ex, max_cpu_jobs=0, poll_s=0.02).run(until_idle=True)
+    assert store.get(light.id).state == "done"
+
+
+def _wait_for(pred, timeout_s=10.0):
+    end = time.monotonic() + timeout_s
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.01)
+
+
+def test_cancel_of_a_running_job_stops_it_at_its_next_checkpoint_and_retry_resumes(store):
+    job = store.submit("test.counter", {"n": 60, "sleep_s": 0.01})
+    with ThreadExecutor(1) as ex:
+        w = Worker(store, executor=ex, poll_s=0.02).start()
+        _wait_for(lambda: len(read_steps(job.run_dir)) >= 3)
+        store.cancel(job.id)
+        _wait_for(lambda: store.get(job.id).finished)
+        cancelled = store.get(job.id)
+        assert cancelled.state == "cancelled"
+        stopped_at = read_steps(job.run_dir)[-1][1]
+        assert 3 <= stopped_at < 60
+        store.retry(job.id)
+        _wait_for(lambda: store.get(job.id).finished)
+        w.stop()
+    done = store.get(job.id)
+    assert done.state == "done" and done.attempts == 2
+    assert done.result == {"count": 60, "resumed_from": stopped_at, "attempt": 2}
+    assert [s[1] for s in read_steps(job.run_dir)] == list(range(1, 61))
+
+
+def test_stopping_a_worker_requeues_its_running_job_and_the_next_worker_resumes_it(store):
+    job = store.submit("test.counter", {"n": 100, "sleep_s": 0.01})
+    with ThreadExecutor(1) as ex:
+        w = Worker(store, executor=ex, poll_s=0.02).start()
+        _wait_for(lambda: len(read_steps(job.run_dir)) >= 3)
+        w.stop(timeout_s=5)
+    stopped = store.get(job.id)
+    assert stopped.state == "queued" and stopped.attempts == 1
+    reasons = [e.payload.get("reason") for e in store.events(job_id=job.id) if e.type == "state"]
+    assert reasons[-1] == "worker stopping; resumes from its checkpoint"
+    first = read_steps(job.run_dir)[-1][1]
+    with ThreadExecutor(1) as ex:
+        Worker(store, executor=ex, poll_s=0.02).run(until_idle=True)
+    assert store.get(job.id).result == {"count": 100, "resumed_from": first, "attempt": 2}
+
+
+def test_cpu_cap_holds_across_two_workers(store, tmp_path):
+    probe_dir = tmp_path / "active"
+    probe_dir.mkdir()
+    ids = [store.submit("test.probe", {"dir": str(probe_dir), "sleep_s": 0.3}).id for _ in range(8)]
+    # Each worker could run 2 at once (4 together); the store's cap of 3 is what stops them.
+    with ThreadExecutor(2) as ex1, ThreadExecutor(2) as ex2:
+        workers = [Worker(store, executor=ex, max_cpu_jobs=3, poll_s=0.01) for ex in (ex1, ex2)]
+        threads = [threading.Thread(target=w.run, kwargs={"until_idle": True}) for w in workers]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+    results = [store.get(i).result["max_active"] for i in ids]
+    assert max(results) == 3  # the cap is reached (so both workers ran jobs at once), never passed
+    assert all(store.get(i).state == "done" for i in ids)
+
+
+@pytest.mark.parametrize("executor_cls", [ThreadExecutor, ProcessExecutor])
+def test_map_is_ordered(executor_cls):
+    from tests.jobs._kinds import square
+
+    with executor_cls(2) as ex:
+        assert ex.map(square, range(23)) == [x * x for x in range(23)]
+        assert ex.map(square, []) == []
