@@ -1,5 +1,5 @@
 """Wires the studio together: the HTTP API in a background thread and the Viser studio,
-over one shared :class:`~backend.api.DesignService` (one model, one cache).
+over one shared :class:`~backend.service.DesignService` (one model, one cache).
 
 Both bind to loopback unless told otherwise; any other interface needs an access token
 (``--token`` or ``$MORPHO_TOKEN``), which every API call and every studio tab must then
@@ -102,7 +102,8 @@ def launch(config: LaunchConfig, *, service: Any = None) -> Running:
     """Start the API thread and the studio; raise :class:`LaunchError` if either cannot."""
     import uvicorn
 
-    from backend.api import DesignService, create_app
+    from backend.api import create_app
+    from backend.service import DesignService
     from frontend.studio import Studio, StudioConfig
 
     check_launch(config)

@@ -57,7 +57,7 @@ def _stats(ms: list[float]) -> tuple[float, float]:
 
 
 def _service(model, *, prefetch: bool):
-    from backend.api import DesignService, ServiceConfig, load_build_kit
+    from backend.service import DesignService, ServiceConfig, load_build_kit
 
     return DesignService(
         ServiceConfig(prefetch=prefetch), genome=model, genome_detail="bench", build_kit=load_build_kit()[0]

@@ -22,7 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same designs)")
     p.add_argument("--valid-only", action="store_true", help="keep only fully valid designs")
     p.add_argument(
-        "--resolution", type=resolution, default=64, help="grid used for the --valid-only check (default 64)"
+        "--resolution",
+        type=resolution,
+        default=128,
+        help="grid used for the --valid-only check (default 128, the validity resolution: "
+        "connectivity is judged only at 5 mm voxels or finer)",
     )
     p.add_argument("--out", type=Path, required=True, help="output .jsonl")
     p.set_defaults(func=_sample)
@@ -65,7 +69,7 @@ def _compile(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out / "voxels.npz", channels=cd.channels, labels=cd.labels)
     write_json(out / "graph.json", cd.graph.to_dict())
-    report = cd.report()
+    report = cd.report().to_dict()
     write_json(out / "report.json", report)
     parts_dir = out / "parts"
     parts_dir.mkdir(exist_ok=True)

@@ -1,17 +1,14 @@
-"""The HTTP API, its typed messages and the service behind it (shared with the studio)."""
+"""The HTTP API: a FastAPI adapter over the engine (:mod:`backend.service`), with its
+typed messages (the studio parses pasted genomes with :class:`GenomeMsg` too)."""
 
-from backend.api._app import TOKEN_HEADER as TOKEN_HEADER
+from backend.api._app import ROUTERS as ROUTERS
 from backend.api._app import create_app as create_app
-from backend.api._app import view_glb as view_glb
-from backend.api._gallery import GalleryItem as GalleryItem
-from backend.api._gallery import load_gallery as load_gallery
-from backend.api._messages import LATENT_DIM as LATENT_DIM
+from backend.api._guard import TOKEN_HEADER as TOKEN_HEADER
 from backend.api._messages import MAX_REQUEST_BYTES as MAX_REQUEST_BYTES
 from backend.api._messages import CompileRequest as CompileRequest
 from backend.api._messages import CompileResponse as CompileResponse
 from backend.api._messages import DecodeRequest as DecodeRequest
 from backend.api._messages import DecodeResponse as DecodeResponse
-from backend.api._messages import DesignReport as DesignReport
 from backend.api._messages import DesignRequest as DesignRequest
 from backend.api._messages import EncodeRequest as EncodeRequest
 from backend.api._messages import EncodeResponse as EncodeResponse
@@ -24,19 +21,6 @@ from backend.api._messages import HealthResponse as HealthResponse
 from backend.api._messages import KinematicGraphMsg as KinematicGraphMsg
 from backend.api._messages import KitJobMsg as KitJobMsg
 from backend.api._messages import KitRequest as KitRequest
-from backend.api._messages import ReasonMsg as ReasonMsg
 from backend.api._messages import SlerpRequest as SlerpRequest
 from backend.api._messages import SlerpResponse as SlerpResponse
 from backend.api._messages import StageStatus as StageStatus
-from backend.api._messages import check_genome as check_genome
-from backend.api._service import DesignService as DesignService
-from backend.api._service import DesignView as DesignView
-from backend.api._service import FabricationUnavailableError as FabricationUnavailableError
-from backend.api._service import GenomeModelLike as GenomeModelLike
-from backend.api._service import GenomeUnavailableError as GenomeUnavailableError
-from backend.api._service import KitJob as KitJob
-from backend.api._service import ServiceConfig as ServiceConfig
-from backend.api._service import ViewPart as ViewPart
-from backend.api._service import load_build_kit as load_build_kit
-from backend.api._service import load_genome_model as load_genome_model
-from backend.api._service import unit_genome as unit_genome

@@ -7,9 +7,9 @@ gives the same words when a person pastes a bad genome or uploads a bad design.
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -17,32 +17,17 @@ from pydantic import (
     ConfigDict,
     Field,
     PlainSerializer,
+    ValidationInfo,
     WithJsonSchema,
 )
 
+from backend.compiler import MIN_API_RESOLUTION, STUDIO_RESOLUTION, CompileReport, Reason
 from backend.design import MAX_JSON_BYTES, Design, DesignError
+from backend.genome import LATENT_DIM
+from backend.service import unit_genome
 
-LATENT_DIM = 32
-"""Length of a genome z (a point on the unit sphere S³¹)."""
 MAX_REQUEST_BYTES = 2 * MAX_JSON_BYTES
 """Largest request body the API reads (a design JSON at its cap, with room to spare)."""
-
-
-def check_genome(z: list[float]) -> list[float]:
-    """``z`` as a unit vector; raises ``ValueError`` for the wrong length, NaN/inf or zero.
-
-    A finite non-zero vector off the sphere is projected onto it (the genome space is
-    S³¹; CMA-ES samples are projected the same way).
-    """
-    if len(z) != LATENT_DIM:
-        raise ValueError(f"expected {LATENT_DIM} numbers, got {len(z)}")
-    bad = [i for i, v in enumerate(z) if not math.isfinite(v)]
-    if bad:
-        raise ValueError(f"must be finite; entry {bad[0]} is {z[bad[0]]}")
-    norm = math.sqrt(sum(v * v for v in z))
-    if norm < 1e-12:
-        raise ValueError("is the zero vector, which has no direction on the sphere")
-    return [v / norm for v in z]
 
 
 def _parse_design(raw: Any) -> Design:
@@ -54,14 +39,20 @@ def _parse_design(raw: Any) -> Design:
         raise ValueError(str(exc)) from None
 
 
+def _genome(z: list[float], info: ValidationInfo) -> np.ndarray:
+    return unit_genome(z, name=info.field_name or "genome")
+
+
 GenomeVector = Annotated[
     list[float],
-    AfterValidator(check_genome),
+    AfterValidator(_genome),
+    PlainSerializer(lambda z: [float(v) for v in np.asarray(z)], return_type=list[float]),
     WithJsonSchema(
         {"type": "array", "items": {"type": "number"}, "minItems": LATENT_DIM, "maxItems": LATENT_DIM}
     ),
 ]
-"""32 finite numbers, not all zero; normalised onto S³¹ on the way in."""
+"""32 finite numbers, not all zero: checked and projected onto S³¹ once, here, into the
+engine's read-only (32,) genome (:func:`backend.service.unit_genome`); written as a list."""
 
 DesignField = Annotated[
     Design,
@@ -79,34 +70,15 @@ DesignField = Annotated[
 
 
 class _Message(BaseModel):
-    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True)
+    # Strict: JSON `true`, "yes", "128" and "0.5" are not numbers or booleans here.
+    model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True, strict=True)
 
 
-# ----- shared pieces -----------------------------------------------------------------------
-class ReasonMsg(_Message):
-    """Why a design is not valid (or cannot be built)."""
-
-    code: str
-    message: str
-    parts: list[str] = Field(default_factory=list)
-
-
-class DesignReport(_Message):
-    """The compiler's report on a design (``morpho compile``'s ``report.json``)."""
-
-    valid: bool
-    geometric_valid: bool
-    reasons: list[ReasonMsg]
-    n_appendages: int
-    n_joints: int
-    topology: list[int]
-    volume_m3: float
-    appendage_length_m: float
-    extent_m: list[list[float]]
-    size_m: list[float]
-    resolution: int
-    grid_side_m: float
-    compile_ms: float
+# ----- shared pieces: the stages' own types ------------------------------------------------
+ReasonMsg = Reason
+"""Why a design is not valid or cannot be built (:class:`backend.compiler.Reason`)."""
+DesignReport = CompileReport
+"""The compiler's report (:class:`backend.compiler.CompileReport`, ``morpho compile``'s ``report.json``)."""
 
 
 class GraphNode(_Message):
@@ -138,7 +110,7 @@ class DecodeRequest(GenomeMsg):
 
 class DecodeResponse(_Message):
     design: DesignField
-    report: DesignReport
+    report: CompileReport
 
 
 class DesignRequest(_Message):
@@ -165,12 +137,12 @@ class SlerpResponse(GenomeMsg):
 
 
 class CompileRequest(DesignRequest):
-    resolution: int = Field(default=128, ge=16, le=128)
+    resolution: int = Field(default=STUDIO_RESOLUTION, ge=MIN_API_RESOLUTION, le=STUDIO_RESOLUTION)
     """Voxels per side of the compile behind the report."""
 
 
 class CompileResponse(_Message):
-    report: DesignReport
+    report: CompileReport
     graph: KinematicGraphMsg
 
 
@@ -187,7 +159,7 @@ class KitJobMsg(_Message):
     """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, ``carve``, ``export``)."""
     fraction: float
     """Progress of that stage, 0-1."""
-    reasons: list[ReasonMsg] = Field(default_factory=list)
+    reasons: list[Reason] = Field(default_factory=list)
     """Why the design cannot be built (``rejected``)."""
     error: str = ""
     """What went wrong (``failed``)."""

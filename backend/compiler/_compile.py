@@ -32,6 +32,7 @@ import numpy as np
 from backend.compiler._graph import KinematicGraph, build_graph
 from backend.compiler._grid import GridSpec
 from backend.compiler._parts import SPOKE_TIP_RADIUS_FRACTION, Part, build_parts
+from backend.compiler._report import CompileReport, Reason
 from backend.compiler._sdf import SegmentBody
 from backend.compiler._skeleton import Skeleton, build_skeleton
 from backend.design import Design
@@ -40,21 +41,6 @@ GEOMETRIC_CODES = ("outside_grid", "appendage_overlap")
 """Reason codes of the paper's geometric validity check."""
 ALL_CODES = GEOMETRIC_CODES + ("appendage_root_intersection", "self_intersection")
 """Every reason code the compiler can report."""
-
-
-@dataclass(frozen=True)
-class Reason:
-    """Why a design is not valid."""
-
-    code: str
-    """One of :data:`ALL_CODES`."""
-    message: str
-    """Plain-language explanation naming the parts."""
-    parts: tuple[str, ...] = ()
-    """Names of the parts involved."""
-
-    def to_dict(self) -> dict:
-        return {"code": self.code, "message": self.message, "parts": list(self.parts)}
 
 
 @dataclass
@@ -90,24 +76,30 @@ class CompiledDesign:
         """Occupied voxels times the voxel volume."""
         return float(np.count_nonzero(self.labels)) * self.grid.pitch_m**3
 
-    def report(self) -> dict:
-        """The JSON report (``valid``, ``reasons``, counts, topology, sizes, timing)."""
+    def report(self) -> CompileReport:
+        """The typed report (``valid``, ``reasons``, counts, topology, sizes, timing);
+        ``.to_dict()`` is ``morpho compile``'s ``report.json``."""
         d = self.design
-        return {
-            "valid": self.valid,
-            "geometric_valid": self.geometric_valid,
-            "reasons": [r.to_dict() for r in self.reasons],
-            "n_appendages": d.n_appendages,
-            "n_joints": d.n_joints,
-            "topology": list(d.topology),
-            "volume_m3": self.volume_m3,
-            "appendage_length_m": d.appendage_length_m,
-            "extent_m": self.extent_m.tolist(),
-            "size_m": (self.extent_m[1] - self.extent_m[0]).tolist(),
-            "resolution": self.grid.resolution,
-            "grid_side_m": self.grid.side_m,
-            "compile_ms": self.compile_ms,
-        }
+        lo, hi = _xyz(self.extent_m[0]), _xyz(self.extent_m[1])
+        return CompileReport(
+            valid=self.valid,
+            geometric_valid=self.geometric_valid,
+            reasons=tuple(self.reasons),
+            n_appendages=d.n_appendages,
+            n_joints=d.n_joints,
+            topology=tuple(d.topology),
+            volume_m3=self.volume_m3,
+            appendage_length_m=d.appendage_length_m,
+            extent_m=(lo, hi),
+            size_m=_xyz(self.extent_m[1] - self.extent_m[0]),
+            resolution=self.grid.resolution,
+            grid_side_m=self.grid.side_m,
+            compile_ms=self.compile_ms,
+        )
+
+
+def _xyz(v: np.ndarray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | None = None) -> CompiledDesign:

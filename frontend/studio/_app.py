@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import viser
 
-from backend.api import DesignService
+from backend.service import DesignService
 from frontend.studio._session import StudioSession
 
 

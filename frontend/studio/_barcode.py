@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.api import LATENT_DIM
+from backend.genome import LATENT_DIM
 
 
 def barcode_rows(z: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import viser
 
-from backend.api import ViewPart
+from backend.service import ViewPart
 from frontend.studio._colours import part_rgb
 
 BODY_NODE = "/body"

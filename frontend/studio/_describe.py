@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 
-from backend.api import DesignReport, DesignView
 from backend.design import Design
+from backend.service import DesignView
 
 
 def design_summary_md(view: DesignView, *, source: str = "") -> str:
     """Markdown of a design's view: topology, joints, validity and every reason."""
     d = view.design
-    r = DesignReport(**view.report)
+    r = view.report
     size_cm = " × ".join(f"{100 * s:.1f}" for s in r.size_m)
     lines = [f"*{source}*", ""] if source else []
     lines += [
@@ -33,8 +33,8 @@ def design_summary_md(view: DesignView, *, source: str = "") -> str:
 def walk_line_md(view: DesignView) -> str:
     """One line for the Explore tab: topology, joints and validity of the body on show."""
     r = view.report
-    verdict = "valid" if r["valid"] else "not valid: " + ", ".join(x["code"] for x in r["reasons"])
-    return f"On show: topology `{tuple(r['topology'])}` · {r['n_joints']} joints · {verdict}"
+    verdict = "valid" if r.valid else "not valid: " + ", ".join(x.code for x in r.reasons)
+    return f"On show: topology `{r.topology}` · {r.n_joints} joints · {verdict}"
 
 
 def _deg(rad: float) -> str:

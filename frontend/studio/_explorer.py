@@ -12,7 +12,8 @@ from typing import Literal
 
 import numpy as np
 
-from backend.api import LATENT_DIM, DesignService, unit_genome
+from backend.genome import LATENT_DIM
+from backend.service import DesignService, unit_genome
 
 Mode = Literal["slerp", "pad"]
 CORNER_NAMES = ("A", "B", "C", "D")

@@ -20,8 +20,9 @@ import trimesh
 import viser
 import viser.transforms as vtf
 
-from backend.api import FabricationUnavailableError, GenomeMsg, ViewPart
+from backend.api import GenomeMsg
 from backend.design import Design
+from backend.service import FabricationUnavailableError, ViewPart
 
 if TYPE_CHECKING:
     from frontend.studio._session import StudioSession

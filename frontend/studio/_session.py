@@ -16,8 +16,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from backend.api import DesignService, DesignView, GenomeMsg, GenomeUnavailableError
+from backend.api import GenomeMsg
 from backend.design import MAX_JSON_BYTES, Design, DesignError, sample_design
+from backend.service import DesignService, DesignView, GenomeUnavailableError
 from frontend.studio._barcode import barcode_figure
 from frontend.studio._body import BodyView
 from frontend.studio._describe import design_parameters_md, design_summary_md, walk_line_md

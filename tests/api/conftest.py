@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
-from backend.api import DesignService, ServiceConfig, create_app
+from backend.api import create_app
+from backend.service import DesignService, ServiceConfig
 
 
 @pytest.fixture(scope="session")

@@ -10,8 +10,9 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from backend.api import MAX_REQUEST_BYTES, DesignService, ServiceConfig, create_app, load_gallery
+from backend.api import MAX_REQUEST_BYTES, create_app
 from backend.compiler import compile_design
+from backend.service import DesignService, ServiceConfig, load_gallery
 from tests.factories import design, segment
 
 NO_MODEL = "No genome model was given; genome tools are off."
@@ -56,7 +57,7 @@ def test_compile_returns_the_compilers_report_and_graph(client):
     r = client.post("/api/designs/compile", json={"design": d.to_dict(), "resolution": 64})
     assert r.status_code == 200
     body = r.json()
-    ref = compile_design(d, resolution=64).report()
+    ref = compile_design(d, resolution=64).report().to_dict()
     keys = ("valid", "topology", "n_joints", "n_appendages", "volume_m3", "appendage_length_m", "reasons")
     for key in keys:
         assert body["report"][key] == ref[key], key
@@ -113,9 +114,9 @@ def test_nan_in_a_design_is_refused(client):
 @pytest.mark.parametrize(
     ("body", "needle"),
     [
-        ({"z": [0.1] * 31}, "z: expected 32 numbers, got 31"),
-        ({"z": [0.1] * 33}, "z: expected 32 numbers, got 33"),
-        ({"z": [0.0] * 32}, "z: is the zero vector"),
+        ({"z": [0.1] * 31}, "z must have 32 numbers, got 31"),
+        ({"z": [0.1] * 33}, "z must have 32 numbers, got 33"),
+        ({"z": [0.0] * 32}, "z is the zero vector"),
         ({"z": "north"}, "z: Input should be a valid list"),
         ({"z": ["a"] + [0.1] * 31}, "z[0]: Input should be a valid number"),
         ({}, "z: Field required"),
@@ -127,11 +128,11 @@ def test_bad_genomes_get_422_naming_the_problem(client, body, needle):
     assert r.status_code == 422 and needle in r.json()["detail"], r.text
 
 
-@pytest.mark.parametrize(("token", "entry"), [("NaN", "nan"), ("Infinity", "inf"), ("-1e999", "-inf")])
-def test_non_finite_genomes_are_refused(client, token, entry):
+@pytest.mark.parametrize("token", ["NaN", "Infinity", "-1e999"])
+def test_non_finite_genomes_are_refused(client, token):
     r = _raw(client, "/api/genomes/decode", f'{{"z": [{token}, {", ".join(["0.1"] * 31)}]}}'.encode())
     assert r.status_code == 422
-    assert r.json()["detail"] == f"z: must be finite; entry 0 is {entry}"
+    assert r.json()["detail"] == "z contains NaN or infinite values"
 
 
 @pytest.mark.parametrize(
@@ -140,7 +141,7 @@ def test_non_finite_genomes_are_refused(client, token, entry):
         ({"a": E0, "b": E1, "t": 1.5}, "t: Input should be less than or equal to 1"),
         ({"a": E0, "b": E1, "t": -0.1}, "t: Input should be greater than or equal to 0"),
         ({"a": E0, "b": E1, "t": None}, "t: Input should be a valid number"),
-        ({"a": [1.0] * 3, "b": E1, "t": 0.5}, "a: expected 32 numbers, got 3"),
+        ({"a": [1.0] * 3, "b": E1, "t": 0.5}, "a must have 32 numbers, got 3"),
         ({"a": E0, "t": 0.5}, "b: Field required"),
     ],
 )

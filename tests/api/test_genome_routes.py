@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.api import unit_genome
 from backend.genome import random_genome, slerp
+from backend.service import unit_genome
 from tests.factories import design, segment
 
 

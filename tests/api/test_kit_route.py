@@ -9,7 +9,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.cli import main
-from backend.api import DesignService, ServiceConfig, create_app, load_build_kit, load_gallery
+from backend.api import create_app
+from backend.service import DesignService, ServiceConfig, load_build_kit, load_gallery
 from tests.factories import design, segment
 
 

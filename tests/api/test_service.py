@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from backend.api import DesignService, ServiceConfig
 from backend.compiler import compile_design, part_mesh
+from backend.service import DesignService, ServiceConfig
 from tests.factories import design, segment
 
 
@@ -16,7 +16,7 @@ def test_compile_matches_the_compiler_and_is_memoised(service):
     cd = service.compile(d)
     ref = compile_design(d, resolution=64)
     np.testing.assert_array_equal(cd.labels, ref.labels)
-    assert cd.report()["topology"] == [2, 1]
+    assert cd.report().topology == (2, 1)
     assert service.compile(d) is cd
 
 

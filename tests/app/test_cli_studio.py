@@ -67,7 +67,7 @@ def test_launch_serves_the_api_and_the_studio_behind_one_token():
     import httpx2 as httpx
 
     from app.launcher import launch
-    from backend.api import DesignService, ServiceConfig
+    from backend.service import DesignService, ServiceConfig
 
     cfg = LaunchConfig(port=_free_port(), api_port=_free_port(), token="tok")
     running = launch(cfg, service=DesignService(ServiceConfig(resolution=32)))
@@ -89,7 +89,7 @@ def test_a_busy_api_port_is_a_clear_launch_error():
     import socket
 
     from app.launcher import launch
-    from backend.api import DesignService
+    from backend.service import DesignService
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -107,7 +107,7 @@ class TestChannels:
         assert dd["nodes"][3]["appendage"] == 1
 
     def test_report(self, compiled):
-        r = compiled.report()
+        r = compiled.report().to_dict()
         assert r["topology"] == [5, 2, 1] and r["n_joints"] == 8 and r["n_appendages"] == 3
         assert r["appendage_length_m"] == pytest.approx(0.32)
         assert r["volume_m3"] == pytest.approx(np.count_nonzero(compiled.labels) * (0.64 / 128) ** 3)
@@ -192,4 +192,4 @@ def test_sampled_designs_compile_with_consistent_reports():
         cd = compile_design(d, resolution=64)
         assert cd.valid == (cd.reasons == [])
         assert len(cd.graph.positions_m) == 1 + d.n_joints
-        assert cd.report()["topology"] == list(d.topology)
+        assert cd.report().topology == d.topology

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.api import DesignService, ServiceConfig
 from backend.genome import slerp, slerp4
+from backend.service import DesignService, ServiceConfig
 from frontend.studio import Explorer
 from tests.api.tiny_model import tiny_genome_model
 
@@ -78,7 +78,7 @@ def test_start_from_a_design_genome(explorer, service):
     explorer.start_from(z)
     np.testing.assert_allclose(explorer.z, z / np.linalg.norm(z), atol=1e-12)
     d = service.decode(explorer.z)
-    assert d.n_appendages >= 1 and service.view(d).report["geometric_valid"]
+    assert d.n_appendages >= 1 and service.view(d).report.geometric_valid
 
 
 def test_neighbours_are_the_nearby_slider_positions_as_cache_keys(explorer):

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from backend.api import DesignService, ServiceConfig
 from backend.compiler import compile_design
+from backend.service import DesignService, ServiceConfig
 from frontend.studio import (
     LatestWorker,
     axis_direction,

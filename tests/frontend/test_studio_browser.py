@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from backend.api import DesignService, ServiceConfig, load_build_kit
 from backend.design import Design
+from backend.service import DesignService, ServiceConfig, load_build_kit
 from frontend.studio import Studio, StudioConfig
 from tests.frontend.conftest import wait_until
 

@@ -7,7 +7,7 @@ stage accepts it, so its kit downloads), ``a{n}-1`` is valid with more joints (a
 
 With a genome model loaded, each entry's genome is the model's encoding of the design
 (what the studio slerps from); without one, the designs themselves are still shown.
-Rebuild with ``python -m backend.api._gallery`` (deterministic: same seed, same file).
+Rebuild with ``python -m backend.service._gallery`` (deterministic: same seed, same file).
 """
 
 from __future__ import annotations

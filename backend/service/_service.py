@@ -1,0 +1,325 @@
+"""The studio's engine room: one object that decodes, compiles, meshes and builds kits
+for both the HTTP API and the Viser studio, so the two always show the same thing.
+
+Results are memoised per design (designs are frozen and hashable) and per genome, which
+makes a slerp slider that revisits a position, or a toggle that redraws the same body,
+cost nothing. Two requests for the same unfinished result wait for one computation.
+
+Genomes come in already checked (:func:`backend.genome.check_genome` at the edge: the
+API's messages, the studio's text field); the engine trusts a :class:`Genome`.
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from backend.compiler import STUDIO_RESOLUTION, CompiledDesign, compile_design, part_mesh
+from backend.design import Design
+from backend.genome import LATENT_DIM, check_genome
+from backend.genome import random_genome as _random_genome
+from backend.genome import slerp as _slerp
+from backend.genome import slerp4 as _slerp4
+from backend.service._gallery import GalleryItem, load_gallery
+from backend.service._lru import LRU
+from backend.service._prefetch import Prefetcher
+from backend.service._stages import (
+    FabricationUnavailableError,
+    GenomeModelLike,
+    GenomeUnavailableError,
+    KitBuilder,
+    Progress,
+    load_build_kit,
+    load_genome_model,
+)
+from backend.service._views import DesignView, ViewPart
+
+if TYPE_CHECKING:
+    from backend.fabrication import Kit
+
+Genome = np.ndarray
+"""A checked genome: read-only float64 (32,) on S³¹ (what :func:`unit_genome` returns)."""
+
+
+def unit_genome(z: object, *, name: str = "genome") -> Genome:
+    """``z`` checked and projected onto S³¹ once, as a read-only float64 (32,)
+    (:func:`backend.genome.check_genome`; its ``ValueError`` names ``name`` and the problem)."""
+    if _is_checked(z):
+        return z  # checked already (a slider step reuses its genome): no second check
+    out = check_genome(np.asarray(z), name=name)
+    out.setflags(write=False)
+    return out
+
+
+def _is_checked(z: object) -> bool:
+    """A read-only float64 (32,) unit vector: what :func:`unit_genome` returns."""
+    return (
+        isinstance(z, np.ndarray)
+        and z.dtype == np.float64
+        and z.shape == (LATENT_DIM,)
+        and not z.flags.writeable
+        and abs(float(z @ z) - 1.0) < 1e-12
+    )
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    """How the studio compiles and meshes designs for display."""
+
+    resolution: int = STUDIO_RESOLUTION
+    """Voxels per side of the compile behind every report (``morpho compile``'s default,
+    so the studio's validity verdict is the CLI's)."""
+    view_pitch_m: float = 0.006
+    """Lattice pitch of the display meshes, metres (coarser than the 4 mm CLI meshes:
+    half the triangles and time, still smooth at studio zoom; see ``docs/studio.md``)."""
+    cache_size: int = 320
+    """Designs whose view (report, graph, meshes: about 1 MB each) and genomes whose
+    decode are kept: a whole slerp track of 101 steps, and then some."""
+    compile_cache_size: int = 8
+    """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
+    kit_cache_size: int = 8
+    """Kits kept in memory (each holds its meshes and zip bytes)."""
+    max_kit_jobs: int = 64
+    """Kit jobs remembered by the API (the oldest are forgotten first)."""
+    prefetch: bool = True
+    """Decode the positions the sliders can reach in the background (off: every slider
+    step decodes on demand; the benchmark's cold rows)."""
+    prefetch_batch: int = 8
+    """Genomes decoded per batch by the background prefetcher: batching amortises the
+    per-token cost (shipped checkpoint, 1 thread: 373 ms for one, 0.83 s for 4, 1.23 s for
+    8), while an interactive decode waits for at most the batch in flight."""
+    torch_threads: int = 1
+    """torch intra-op threads for decoding. One is much faster than two for batch-1
+    decoding on a 2-core machine that also compiles, meshes and serves (measured,
+    ``docs/studio.md``)."""
+
+
+class DesignService:
+    """Decode, compile, mesh and kit designs (memoised); the one path of API and studio."""
+
+    def __init__(
+        self,
+        config: ServiceConfig | None = None,
+        *,
+        genome: GenomeModelLike | None = None,
+        genome_detail: str = "No genome model was given; genome tools are off.",
+        build_kit: KitBuilder | None = None,
+        fabrication_detail: str = "No kit builder was given; kits are off.",
+    ) -> None:
+        self.config = config or ServiceConfig()
+        self.genome = genome
+        """The genome model, or None (then :attr:`genome_detail` says why)."""
+        self.genome_detail = genome_detail
+        self.build_kit_fn = build_kit
+        self.fabrication_detail = fabrication_detail
+        self._compiled: LRU[Design, CompiledDesign] = LRU(self.config.compile_cache_size)
+        self._views: LRU[Design, DesignView] = LRU(self.config.cache_size)
+        self._decoded: LRU[tuple[bytes, bool], Design] = LRU(self.config.cache_size)
+        self._encoded: LRU[Design, Genome] = LRU(self.config.cache_size)
+        self._kits: LRU[Design, Kit] = LRU(self.config.kit_cache_size)
+        self._jobs: OrderedDict[str, KitJob] = OrderedDict()
+        self._jobs_lock = threading.Lock()
+        self._job_pool: ThreadPoolExecutor | None = None
+        self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
+        self._prefetch = Prefetcher(
+            self._decode_batch,
+            lambda z, masking: self.view(self.decode(z, geometric_masking=masking)) and None,
+            batch=self.config.prefetch_batch,
+        )
+
+    @classmethod
+    def default(cls, *, model_path: str | None = None, config: ServiceConfig | None = None) -> DesignService:
+        """The service as ``morpho studio`` runs it: shipped genome model and kit builder."""
+        config = config or ServiceConfig()
+        genome, gdetail = load_genome_model(model_path)
+        if genome is not None:
+            import torch
+
+            torch.set_num_threads(config.torch_threads)
+        kit, kdetail = load_build_kit()
+        return cls(config, genome=genome, genome_detail=gdetail, build_kit=kit, fabrication_detail=kdetail)
+
+    # ----- designs -------------------------------------------------------------------------
+    def compile(self, design: Design) -> CompiledDesign:
+        """The design compiled at :attr:`ServiceConfig.resolution` (memoised)."""
+        return self._compiled.get_or_make(
+            design, lambda: compile_design(design, resolution=self.config.resolution)
+        )
+
+    def view(self, design: Design) -> DesignView:
+        """Report, graph and display meshes of ``design`` (memoised)."""
+        return self._views.get_or_make(design, lambda: self._make_view(design))
+
+    def view_parts(self, design: Design) -> tuple[ViewPart, ...]:
+        """Display meshes of every part with volume, root first (memoised)."""
+        return self.view(design).parts
+
+    def cached_view(self, design: Design) -> DesignView | None:
+        """The view of ``design`` if it was made already (never computes)."""
+        return self._views.peek(design)
+
+    def _make_view(self, design: Design) -> DesignView:
+        cd = self.compile(design)
+        out = []
+        for p in cd.parts:
+            m = part_mesh(p, pitch_m=self.config.view_pitch_m)
+            if len(m.faces):
+                out.append(
+                    ViewPart(
+                        name=p.name,
+                        appendage=p.appendage,
+                        segment=p.segment,
+                        count=p.count,
+                        vertices=np.asarray(m.vertices, dtype=np.float32),
+                        faces=np.asarray(m.faces, dtype=np.uint32),
+                    )
+                )
+        return DesignView(design=design, report=cd.report(), graph=cd.graph, parts=tuple(out))
+
+    # ----- genomes -------------------------------------------------------------------------
+    def _require_genome(self) -> GenomeModelLike:
+        if self.genome is None:
+            raise GenomeUnavailableError(self.genome_detail)
+        return self.genome
+
+    def decode(self, z: Genome, *, geometric_masking: bool = True) -> Design:
+        """Greedy decode of one genome (32,) (memoised); the prefetcher holds back meanwhile."""
+        z = unit_genome(z)
+        model = self._require_genome()
+
+        def make() -> Design:
+            with self._prefetch.interactive(), self._model_lock:
+                return model.decode(z[None], geometric_masking=geometric_masking, greedy=True)[0]
+
+        return self._decoded.get_or_make((z.tobytes(), geometric_masking), make)
+
+    def cached_decode(self, z: Genome, *, geometric_masking: bool = True) -> Design | None:
+        """The decoded design of ``z`` if known already (never decodes)."""
+        return self._decoded.peek((unit_genome(z).tobytes(), geometric_masking))
+
+    def prefetch(self, zs: np.ndarray, *, geometric_masking: bool = True, owner: object = None) -> None:
+        """Decode and view the genomes ``zs`` (K, 32) in the background, in that order,
+        replacing any earlier prefetch. The slerp track is prefetched this way, so moving
+        the slider lands on finished bodies. ``owner`` names who asked (see
+        :meth:`cancel_prefetch`)."""
+        if self.genome is None or not self.config.prefetch:
+            return
+        self._prefetch.replace([unit_genome(z) for z in np.asarray(zs)], geometric_masking, owner=owner)
+
+    def cancel_prefetch(self, *, owner: object = None) -> None:
+        """Drop the genomes still waiting to be prefetched (the batch in flight finishes);
+        with ``owner``, only if the waiting ones are that owner's (a closing tab)."""
+        self._prefetch.cancel(owner)
+
+    def close(self) -> None:
+        """Stop the background prefetcher (call before exiting)."""
+        self._prefetch.close()
+        if self._job_pool is not None:
+            self._job_pool.shutdown(wait=True, cancel_futures=True)
+
+    def prefetch_idle(self, timeout_s: float | None = None) -> bool:
+        """Block until the prefetcher has nothing left to do; False on timeout."""
+        return self._prefetch.wait_idle(timeout_s)
+
+    def _decode_batch(self, zs: list[Genome], geometric_masking: bool) -> None:
+        """Decode several genomes in one batch into the cache (the prefetcher's step)."""
+        model = self._require_genome()
+        todo = [z for z in zs if self._decoded.peek((z.tobytes(), geometric_masking)) is None]
+        if not todo:
+            return
+        with self._model_lock:
+            designs = model.decode(np.stack(todo), geometric_masking=geometric_masking, greedy=True)
+        for z, d in zip(todo, designs, strict=True):
+            self._decoded.get_or_make((z.tobytes(), geometric_masking), lambda d=d: d)
+
+    def encode(self, design: Design) -> Genome:
+        """The genome (32,) of ``design`` on S³¹ (memoised)."""
+        model = self._require_genome()
+
+        def make() -> Genome:
+            with self._model_lock:
+                z = np.asarray(model.encode([design]), dtype=np.float64)[0]
+            return unit_genome(z)
+
+        return self._encoded.get_or_make(design, make)
+
+    def slerp(self, a: Genome, b: Genome, t: float) -> Genome:
+        """:func:`backend.genome.slerp` of two genomes, (32,)."""
+        return unit_genome(_slerp(a, b, float(t)))
+
+    def slerp4(self, corners: np.ndarray, u: float, v: float) -> Genome:
+        """:func:`backend.genome.slerp4`: the 2-D pad across four corner genomes (4, 32)."""
+        return unit_genome(_slerp4(corners, float(u), float(v)))
+
+    def random_genome(self, rng: np.random.Generator) -> Genome:
+        """:func:`backend.genome.random_genome`: uniform on S³¹."""
+        return unit_genome(_random_genome(rng))
+
+    def gallery(self) -> tuple[GalleryItem, ...]:
+        """The shipped gallery designs."""
+        return load_gallery()
+
+    # ----- kits ----------------------------------------------------------------------------
+    def kit(self, design: Design, *, progress: Progress | None = None) -> Kit:
+        """The fabrication kit of ``design`` (memoised; ``progress`` sees a fresh build)."""
+        if self.build_kit_fn is None:
+            raise FabricationUnavailableError(self.fabrication_detail)
+        build = self.build_kit_fn
+        return self._kits.get_or_make(design, lambda: build(design, progress=progress))
+
+    def cached_kit(self, design: Design) -> Kit | None:
+        """The kit of ``design`` if one was built already (never builds)."""
+        return self._kits.peek(design)
+
+    def start_kit_job(self, design: Design) -> KitJob:
+        """Queue a kit build (one at a time, in a background thread) and return its job."""
+        if self.build_kit_fn is None:
+            raise FabricationUnavailableError(self.fabrication_detail)
+        job = KitJob(id=uuid.uuid4().hex, design=design)
+        with self._jobs_lock:
+            if self._job_pool is None:
+                self._job_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kit-job")
+            self._jobs[job.id] = job
+            while len(self._jobs) > self.config.max_kit_jobs:
+                self._jobs.popitem(last=False)
+            pool = self._job_pool
+        pool.submit(self._run_kit_job, job)
+        return job
+
+    def kit_job(self, job_id: str) -> KitJob | None:
+        """The job with this id, or None (unknown, or dropped as one of the oldest)."""
+        with self._jobs_lock:
+            return self._jobs.get(job_id)
+
+    def _run_kit_job(self, job: KitJob) -> None:
+        def progress(stage: str, fraction: float) -> None:
+            job.stage, job.fraction = stage, fraction
+
+        job.state = "running"
+        try:
+            job.kit = self.kit(job.design, progress=progress)
+            job.state = "rejected" if job.kit.rejected else "done"
+        except Exception as exc:  # reported through the job, not lost in a thread
+            job.error, job.state = f"{type(exc).__name__}: {exc}", "failed"
+
+
+@dataclass
+class KitJob:
+    """A kit build started through the API; polled for progress, then downloaded."""
+
+    id: str
+    design: Design
+    state: str = "queued"
+    """``queued``, ``running``, ``done`` (the kit is built), ``rejected`` or ``failed``."""
+    stage: str = ""
+    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, …)."""
+    fraction: float = 0.0
+    """Progress of that stage, 0-1."""
+    kit: Kit | None = field(default=None)
+    error: str = ""
