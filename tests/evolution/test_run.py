@@ -1,0 +1,124 @@
+"""The generation loop: stop and resume equals an uninterrupted run; failures are stored; cache."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from backend.evolution import ConfigError, EvolutionRun, RunConfig
+from backend.evolution._run import STATE_FILE, SerialExecutor
+
+
+def _keys(run: EvolutionRun) -> list[tuple]:
+    return [e.result_key() for e in run.store.iter_all()]
+
+
+def _stop_after(n: int):
+    """A should_stop that says stop on its n-th call (the loop asks before every chunk)."""
+    calls = [0]
+
+    def stop() -> bool:
+        calls[0] += 1
+        return calls[0] > n
+
+    return stop
+
+
+RAW = RunConfig(objective="reach/screen", method="raw-cma", generations=3, population=4, seed=3)
+
+
+def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path) -> None:
+    ref = EvolutionRun.create(tmp_path / "ref", RAW)
+    assert ref.run(SerialExecutor(), chunk=1) == "finished"
+    expected = _keys(ref)
+    assert len(expected) == 12 and [k[:2] for k in expected] == [(g, i) for g in range(3) for i in range(4)]
+    for n in (2, 5, 9):  # mid-generation, and after a generation's tell
+        d = tmp_path / f"r{n}"
+        a = EvolutionRun.create(d, RAW)
+        assert a.run(SerialExecutor(), chunk=1, should_stop=_stop_after(n)) == "stopped"
+        stored = a.store.count()
+        a.close()
+        # The global RNG is disturbed in between, as another run in this process would.
+        np.random.seed(12345)
+        b = EvolutionRun.open(d)
+        assert b.run(SerialExecutor(), chunk=1) == "finished"
+        assert _keys(b) == expected
+        assert b.store.count() == 12 and stored < 12
+    gens = ref.store.generations()
+    assert [s.generation for s in gens] == [0, 1, 2]
+    assert all(s.best_so_far == max(t.best for t in gens[: s.generation + 1]) for s in gens)
+
+
+def test_resume_does_not_recompute_stored_evaluations(tmp_path) -> None:
+    run = EvolutionRun.create(tmp_path / "r", RAW)
+    run.run(SerialExecutor(), chunk=1, should_stop=_stop_after(3))
+    first = {(e.generation, e.index): e.worker for e in run.store.iter_all()}
+    run.close()
+    calls = []
+
+    class Counting(SerialExecutor):
+        def map(self, fn, items):
+            calls.extend(items)
+            return super().map(fn, items)
+
+    again = EvolutionRun.open(tmp_path / "r")
+    again.run(Counting(), chunk=1)
+    assert len(calls) + len(first) == 12 - sum(
+        e.cached for e in again.store.iter_all() if (e.generation, e.index) not in first
+    )
+    state = pickle.loads((tmp_path / "r" / STATE_FILE).read_bytes())["state"]
+    assert state["generation"] == 3 and state["pending"] is None
+
+
+def test_failing_fitness_marks_that_evaluation_and_the_run_goes_on(tmp_path, flaky_objective) -> None:
+    cfg = RunConfig(objective=flaky_objective, method="random-sampler", generations=2, population=6, seed=1)
+    run = EvolutionRun.create(tmp_path / "f", cfg)
+    assert run.run(SerialExecutor()) == "finished"
+    evals = list(run.store.iter_all())
+    assert len(evals) == 12
+    failed = [e for e in evals if e.stage == "error"]
+    ok = [e for e in evals if e.stage == "ok"]
+    assert failed and ok and len(failed) + len(ok) == 12
+    for e in failed:
+        assert e.design["appendages"] and sum(len(a["segments"]) for a in e.design["appendages"]) % 2 == 1
+        assert e.error.startswith("RuntimeError: simulated crash on a ") and e.fitness == -1000.0
+    for e in ok:
+        assert e.error is None and e.fitness == pytest.approx(
+            sum(s["length_m"] for a in e.design["appendages"] for s in a["segments"])
+        )
+    assert [s.stages["error"] for s in run.store.generations()] == [
+        sum(e.stage == "error" for e in evals if e.generation == g) / 6 for g in (0, 1)
+    ]
+
+
+def test_cache_serves_a_repeated_design(tmp_path) -> None:
+    # Raw CMA-ES with a tiny sigma proposes near-identical vectors whose bins round to the
+    # same design: every repeat after the first comes from the cache.
+    cfg = RAW.replace(sigma0=1e-9, generations=2)
+    run = EvolutionRun.create(tmp_path / "c", cfg)
+    calls = []
+
+    class Counting(SerialExecutor):
+        def map(self, fn, items):
+            calls.extend(items)
+            return super().map(fn, items)
+
+    run.run(Counting(), chunk=1)
+    evals = list(run.store.iter_all())
+    assert len({e.design_hash for e in evals}) == len(calls)
+    assert sum(e.cached for e in evals) == len(evals) - len(calls) > 0
+    first = {}
+    for e in evals:
+        ref = first.setdefault(e.design_hash, e)
+        assert (e.fitness, e.stage, e.stage_score) == (ref.fitness, ref.stage, ref.stage_score)
+        assert e.cached == (e is not ref) and (e.worker == "cache") == e.cached
+
+
+def test_a_dir_with_another_config_is_refused(tmp_path) -> None:
+    EvolutionRun.create(tmp_path / "x", RAW).close()
+    with pytest.raises(ConfigError, match="another config"):
+        EvolutionRun.create(tmp_path / "x", RAW.replace(seed=4))
+    with pytest.raises(ConfigError, match="not an evolution run"):
+        EvolutionRun.open(tmp_path / "nothing")
