@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "app.commands.design",
     "app.commands.genome",
     "app.commands.kit",
+    "app.commands.jobs",
     "app.commands.studio",
 )
 """Modules that each define ``register(subparsers)``; their order is the help order."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass
 
@@ -27,6 +28,7 @@ class _Run:
     job_id: str
     attempt: int
     cpu: bool
+    started_s: float
 
 
 class Worker:
@@ -35,7 +37,8 @@ class Worker:
 
     ``max_cpu_jobs`` caps the CPU jobs running in the whole store (every worker counts the
     same running rows). ``lease_s``: how long a job stays this worker's without a renewal
-    (renewed every third of it). ``kinds`` limits the worker to those job kinds.
+    (renewed every third of it). ``kinds`` limits the worker to those job kinds. ``log``
+    receives one line per job claimed, finished or recovered (the CLI prints them).
     Executors passed in are the caller's to shut down; default ones are the worker's."""
 
     def __init__(
@@ -48,6 +51,7 @@ class Worker:
         lease_s: float = DEFAULT_LEASE_S,
         poll_s: float = DEFAULT_POLL_S,
         kinds: list[str] | None = None,
+        log: Callable[[str], None] | None = None,
     ) -> None:
         if max_cpu_jobs < 0:
             raise ValueError(f"max_cpu_jobs must be >= 0, got {max_cpu_jobs}")
@@ -58,6 +62,7 @@ class Worker:
         self.max_cpu_jobs = max_cpu_jobs
         self.lease_s, self.poll_s = lease_s, poll_s
         self.kinds = None if kinds is None else list(kinds)
+        self._log = log
         self._owned: list[Executor] = []
         if executor is None and max_cpu_jobs > 0:
             executor = ProcessExecutor(max_workers=max_cpu_jobs)
@@ -80,6 +85,8 @@ class Worker:
         """Serve the store until :meth:`stop` (another thread, or a signal handler), or, with
         ``until_idle``, until no job it could run is queued and none is in flight."""
         self.recovered = self.store.recover()
+        for jid in self.recovered:
+            self._say(f"recovered {jid}: its worker was gone; it resumes from its run directory")
         last_renew = last_recover = time.monotonic()
         while not self._stop.is_set():
             self._reap()
@@ -89,7 +96,8 @@ class Worker:
                 self.store.renew(self.id, self.lease_s)
                 last_renew = now
             if now - last_recover > self.lease_s / 2:
-                self.store.recover()
+                for jid in self.store.recover():
+                    self._say(f"recovered {jid}: its worker was gone")
                 last_recover = now
             if until_idle and not claimed and not self._inflight and not self._queued():
                 break
@@ -106,6 +114,10 @@ class Worker:
         self._thread = threading.Thread(target=self.run, name=f"morpho-worker-{self.id}", daemon=True)
         self._thread.start()
         return self
+
+    def request_stop(self) -> None:
+        """Make :meth:`run` stop claiming and drain (safe from a signal handler)."""
+        self._stop.set()
 
     def stop(self, *, timeout_s: float = 30.0) -> None:
         """Stop claiming; ask running jobs to stop at their next checkpoint (they go back to
@@ -150,7 +162,8 @@ class Worker:
                 if job is None:
                     break
                 fut = ex.submit(run_job, self.store, job.id, self.id, job.attempts)
-                self._inflight[fut] = _Run(job.id, job.attempts, cpu)
+                self._inflight[fut] = _Run(job.id, job.attempts, cpu, time.monotonic())
+                self._say(f"running {job.id} {job.kind} (attempt {job.attempts}) on {ex.name}")
                 claimed = True
         return claimed
 
@@ -159,8 +172,14 @@ class Worker:
             run = self._inflight.pop(fut)
             exc = fut.exception()
             if exc is None:
-                self.finished[run.job_id] = fut.result()
+                state = fut.result()
             else:  # the executor itself failed (a crashed child process, a lost Ray task)
-                self.finished[run.job_id] = self.store.finish(
+                state = self.store.finish(
                     run.job_id, self.id, run.attempt, "failed", error=f"executor: {type(exc).__name__}: {exc}"
                 )
+            self.finished[run.job_id] = state
+            self._say(f"{state or 'lost'} {run.job_id} after {time.monotonic() - run.started_s:.1f} s")
+
+    def _say(self, line: str) -> None:
+        if self._log is not None:
+            self._log(line)
