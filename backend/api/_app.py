@@ -20,6 +20,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.security import APIKeyHeader
 
+from backend.api._docs import mount_docs
 from backend.api._errors import one_line
 from backend.api._guard import TOKEN_HEADER, Guard
 from backend.api._messages import MAX_REQUEST_BYTES, ErrorResponse
@@ -47,7 +48,10 @@ def create_app(
         summary="Decode genomes, compile designs and download robot kits.",
         responses=_ERRORS,
         dependencies=deps,
+        docs_url=None,  # served by mount_docs from local files (no CDN)
+        redoc_url=None,
     )
+    mount_docs(app)
     app.state.service = service
     app.add_middleware(Guard, token=token, max_body=max_body_bytes)
 
