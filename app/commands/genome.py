@@ -106,6 +106,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="test designs decoded with and without the topology head's plan (models with a head)",
     )
     v.add_argument("--json", type=Path, default=None, help="write the metrics JSON here")
+    v.add_argument(
+        "--n-decoded", type=positive_int, default=200, help="designs for the decoded-body round trip"
+    )
+    v.add_argument(
+        "--n-paths", type=int, default=20, help="slerp paths for the decoded-body measures (0: skip)"
+    )
+    v.add_argument("--path-steps", type=positive_int, default=41, help="points per slerp path, ends included")
+    v.add_argument("--n-random", type=int, default=500, help="random genomes for coverage (0: skip)")
+    v.add_argument(
+        "--decoded-only",
+        action="store_true",
+        help="only the decoded-body measures, on designs sampled from --design-seed (no dataset needed)",
+    )
+    v.add_argument("--design-seed", type=int, default=13013, help="sampler seed of --decoded-only's designs")
     v.set_defaults(func=_eval)
 
 
@@ -268,9 +282,32 @@ def _decode(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from backend.genome._decoded import DecodedEvalConfig, evaluate_decoded, format_decoded_table
     from backend.genome._eval import METRIC_KEYS, evaluate, format_table
 
+    # With the full protocol the decoded-body measures run on the first test designs.
+    n_dec = args.n_decoded if args.decoded_only else min(args.n_decoded, args.n_test)
+    try:
+        decoded = DecodedEvalConfig(
+            n_designs=n_dec,
+            n_paths=min(args.n_paths, n_dec // 2),
+            path_steps=args.path_steps,
+            n_random=args.n_random,
+        )
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     model = _model(args.checkpoint)
+    if args.decoded_only:
+        from backend.design import sample_designs
+
+        designs = list(sample_designs(decoded.n_designs, seed=args.design_seed))
+        res = evaluate_decoded(model, designs, config=decoded, log=lambda m: print(m, file=sys.stderr))
+        res["design_seed"] = args.design_seed
+        res["model"] = model.source
+        if args.json is not None:
+            write_json(args.json, res)
+        print(format_decoded_table(res))
+        return 0
     root = _data_dir(args.data, model.config.data.resolution)
     try:
         res = evaluate(
@@ -282,6 +319,7 @@ def _eval(args: argparse.Namespace) -> int:
             best_of=args.best_of,
             n_best_of=args.n_best_of,
             n_topology_head=args.n_topology_head,
+            decoded=decoded,
             log=lambda m: print(m, file=sys.stderr),
         )
     except (ValueError, FileNotFoundError) as exc:
@@ -291,5 +329,6 @@ def _eval(args: argparse.Namespace) -> int:
         write_json(args.json, metrics)
         write_json(args.json.with_name(args.json.stem + ".details.json"), res["details"])
     print(format_table(metrics, res["details"]))
+    print("\nOn decoded bodies (issue 13's targets):\n" + format_decoded_table(res["details"]["decoded"]))
     print(json.dumps(metrics))
     return 0

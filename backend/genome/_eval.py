@@ -38,6 +38,7 @@ from scipy import stats
 from backend.compiler import compile_design
 from backend.design import Design
 from backend.genome._data import load_split
+from backend.genome._decoded import DecodedEvalConfig, evaluate_decoded
 from backend.genome._model import GenomeModel
 from backend.genome._tokens import tokens_to_design
 
@@ -202,6 +203,7 @@ def evaluate(
     best_of: int = 8,
     n_best_of: int = 200,
     n_topology_head: int = 500,
+    decoded: DecodedEvalConfig | None = None,
     seed: int = 0,
     log=None,
 ) -> dict:
@@ -222,6 +224,9 @@ def evaluate(
     designs whose plan is their topology, and the reconstruction measures on the first
     ``n_topology_head`` test designs decoded both ways: with the head's plan and by the
     decoder alone.
+
+    ``details["decoded"]``: the measures on decoded bodies (:mod:`backend.genome._decoded`)
+    on the first test designs, sized by ``decoded`` (default :class:`DecodedEvalConfig`).
     """
     say = log or (lambda msg: None)
     t_start = time.perf_counter()
@@ -337,6 +342,10 @@ def evaluate(
         "length_10nn_r": length_r,
         "volume_10nn_r": volume_r,
     }
+    t = time.perf_counter()
+    dcfg = decoded or DecodedEvalConfig(n_designs=min(200, len(designs)), n_paths=min(20, len(designs) // 2))
+    decoded_res = evaluate_decoded(model, designs, config=dcfg, log=say)
+    timings["decoded_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t_start
     details = {
         "edit_rho_std": float(rho_ok.std()),
@@ -346,6 +355,7 @@ def evaluate(
         "by_original_validity": by_validity,
         "best_of": best,
         "topology_head": head,
+        "decoded": decoded_res,
         "n_test": len(test),
         "n_edit": n_edit,
         "n_topology": len(topo),

@@ -116,6 +116,14 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
             "4",
             "--n-topology-head",
             "5",
+            "--n-decoded",
+            "6",
+            "--n-paths",
+            "1",
+            "--path-steps",
+            "3",
+            "--n-random",
+            "8",
             "--json",
             str(out),
         ]
@@ -179,5 +187,11 @@ def test_eval_prints_and_writes_the_nine_metrics(tiny_run, tiny_data, tmp_path, 
     text = capsys.readouterr().out
     assert "Ours (200k)" in text and "this model" in text and "Topology head: plan" in text
     assert "Valid and same topology (geom. mask)" in text
+    assert "On decoded bodies" in text and "| median voxel IoU of the round trip |" in text
+    dec = details["decoded"]
+    assert (dec["round_trip"]["n"], dec["slerp"]["n_paths"], dec["coverage"]["n"]) == (6, 1, 8)
+    # The round trip's decodes are the ones checked above (same genomes, greedy, masked).
+    same6 = np.mean([a.topology == b.topology for a, b in zip(test.designs()[:6], decoded[:6], strict=True)])
+    assert dec["round_trip"]["same_topology"] == pytest.approx(float(same6), abs=1e-12)
     rc = main(["genome", "eval", "--checkpoint", str(tiny_run), "--data", str(tiny_data), "--n-test", "5000"])
     _one_line_error(capsys, 2, rc, "fewer than --n-test")
