@@ -9,7 +9,7 @@ STAMP   := $(VENV)/.installed
 WHEELS  := $(wildcard /opt/wheels)
 PIPOPTS := $(if $(WHEELS),--find-links $(WHEELS),)
 
-.PHONY: install studio test test-slow test-browser browser lint bench-compile bench-genome bench-kit bench-studio
+.PHONY: install studio test test-slow test-browser browser lint bench-compile bench-genome bench-jobs bench-kit bench-studio
 
 install: $(STAMP)
 
@@ -39,6 +39,9 @@ bench-compile: install
 
 bench-genome: install
 	$(BIN)/python benchmarks/bench_genome.py
+
+bench-jobs: install
+	$(BIN)/python benchmarks/bench_jobs.py
 
 bench-kit: install
 	$(BIN)/python benchmarks/bench_kit.py
