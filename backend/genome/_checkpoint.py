@@ -12,11 +12,12 @@ Both are ``torch.save`` dicts of tensors and plain Python values, read back with
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from backend.jobs import atomic_write
 
 CHECKPOINT_FORMAT = "morpho.genome-checkpoint/1"
 MODEL_FORMAT = "morpho.genome-model/1"
@@ -25,12 +26,8 @@ SHIPPED_MODEL = Path(__file__).resolve().parents[2] / "models" / "genome-cpu" / 
 
 
 def save_atomic(obj: dict[str, Any], path: str | Path) -> None:
-    """``torch.save`` to a temporary file, then rename: a crash never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    """``torch.save`` to a temporary file, fsync, then rename: a crash never leaves half a file."""
+    atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
 def read(path: str | Path) -> dict[str, Any]:

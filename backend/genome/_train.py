@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ from backend.genome._config import GenomeConfig
 from backend.genome._data import DesignSet, load_split
 from backend.genome._net import GenomeNet
 from backend.genome._tokens import MAX_LEN, designs_to_tokens
+from backend.jobs import RunDir, StopOnSigterm
 
 METRIC_FIELDS = (
     "step",
@@ -102,28 +102,6 @@ class TrainResult:
     out_dir: Path
 
 
-class _Stop:
-    """Turns SIGTERM into a clean stop at the next step boundary (then a checkpoint)."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self._old = None
-
-    def __enter__(self) -> _Stop:
-        try:
-            self._old = signal.signal(signal.SIGTERM, self._handle)
-        except ValueError:  # not the main thread
-            self._old = None
-        return self
-
-    def _handle(self, *_: object) -> None:
-        self.requested = True
-
-    def __exit__(self, *_: object) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
-
-
 def train(
     cfg: GenomeConfig,
     out_dir: str | Path,
@@ -153,7 +131,10 @@ def train(
     ``[step, "canonical_tokens", old, new]``.
     """
     out = Path(out_dir)
-    ck_path, cfg_path, csv_path = out / "checkpoint.pt", out / "config.json", out / "metrics.csv"
+    # The shared run-directory pattern: config.json, atomic checkpoint.pt, metrics.csv
+    # truncated to the checkpoint's step on resume, SIGTERM -> stop at the next step.
+    run = RunDir(out, metric_fields=METRIC_FIELDS, checkpoint_name="checkpoint.pt")
+    ck_path = run.checkpoint_path
     ck = None
     if resume:
         if not ck_path.is_file():
@@ -179,8 +160,7 @@ def train(
         raise ValueError(f"{out} already holds a run; pass resume=True (--resume) to continue it")
     replans = list(ck.get("replans", [])) if ck is not None else []
     switches = list(ck.get("switches", [])) if ck is not None else []
-    out.mkdir(parents=True, exist_ok=True)
-    cfg_path.write_text(cfg.to_json() + "\n")
+    run.write_config(cfg.to_json())
     tc = cfg.train
     torch.set_num_threads(tc.threads)
 
@@ -206,7 +186,7 @@ def train(
         step, train_s, samples = int(ck["step"]), float(ck["train_seconds"]), int(ck["samples"])
         skipped = int(ck.get("skipped", 0))
         torch.set_rng_state(ck["torch_rng"])
-    _truncate_metrics(csv_path, step)
+    run.truncate_metrics(step)
 
     def save() -> None:
         save_atomic(
@@ -235,14 +215,10 @@ def train(
         from tqdm import tqdm
 
         bar = tqdm(total=tc.steps, initial=step, desc="train", unit="step", dynamic_ncols=True)
-    new_file = not csv_path.exists()
     last_ck = time.monotonic()
     window_t, window_n = 0.0, 0
     net.train()
-    with csv_path.open("a", newline="") as fh, _Stop() as stop:
-        writer = csv.DictWriter(fh, fieldnames=METRIC_FIELDS)
-        if new_file:
-            writer.writeheader()
+    with run.metrics() as log, StopOnSigterm() as stop:
         try:
             while step < end and not stop.requested:
                 epoch, pos = divmod(step, per_epoch)
@@ -271,7 +247,7 @@ def train(
                 window_t += dt
                 window_n += len(idx)
                 if step % tc.log_every == 0 or step == end:
-                    writer.writerow(
+                    log.write(
                         {
                             "step": step,
                             "epoch": round(step / per_epoch, 4),
@@ -290,7 +266,6 @@ def train(
                             "skipped": skipped,
                         }
                     )
-                    fh.flush()
                     window_t, window_n = 0.0, 0
                 if bar:
                     bar.update(1)
@@ -307,26 +282,6 @@ def train(
             if bar:
                 bar.close()
     return TrainResult(step=step, finished=step >= tc.steps, train_seconds=train_s, out_dir=out)
-
-
-def _truncate_metrics(path: Path, step: int) -> None:
-    """Drop metric rows after ``step`` (logged after the checkpoint a resume starts from).
-
-    A file written before a column was added gets the current header, the new columns 0
-    in its old rows, so that rows appended now line up with it."""
-    if not path.is_file():
-        return
-    with path.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        rows = list(reader)
-        header = tuple(reader.fieldnames or ())
-    kept = [r for r in rows if int(r["step"]) <= step]
-    if len(kept) == len(rows) and header == METRIC_FIELDS:
-        return
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=METRIC_FIELDS, restval=0)
-        w.writeheader()
-        w.writerows(kept)
 
 
 def read_metrics(path: str | Path) -> list[dict[str, float]]:
