@@ -1,0 +1,289 @@
+"""A task in ``num_envs`` copies on ``mujoco.batch.Batch``, and its rsl-rl ``VecEnv`` adapter.
+
+One control step (30 Hz): the task writes the action's joint position targets (and any
+external force) into the batch's bound arrays, the batch advances every simulation by
+``decimation`` physics substeps on all cores, and the task reads observations, reward
+terms and terminations from the same bound arrays — vectorised numpy over ``(num_envs, …)``,
+no Python loop over environments. Environments that end are reset individually.
+
+The physics backend is ``mujoco.batch.Batch`` on the CPU. The interface admits a GPU
+backend (MuJoCo Warp) through :func:`resolve_backend`; this build has no Warp
+implementation, so asking for it raises :class:`BackendUnavailableError` with the reason
+(no CUDA device here), never a silent CPU fallback that claims to be Warp.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import mujoco
+import numpy as np
+from mujoco.batch import Batch, SimulationError
+
+Backend = Literal["auto", "cpu", "warp"]
+
+
+class BackendUnavailableError(RuntimeError):
+    """The requested physics backend cannot run on this machine (the message says why)."""
+
+
+@runtime_checkable
+class BatchTask(Protocol):
+    """What the environment needs from a task (``backend.simulation`` tasks implement it).
+
+    Every array method works on the whole batch: arrays are ``(num_envs, …)``, read from and
+    written to the arrays the task bound in :meth:`bind`.
+    """
+
+    name: str
+    """Task name (``rotate``, ``pick``, …)."""
+    model: mujoco.MjModel
+    """The compiled scene: robot, object, table; one position actuator per joint."""
+    control_dt_s: float
+    """Control period in seconds (1/30 for every task of the paper)."""
+    episode_steps: int
+    """Control steps after which a training episode times out."""
+    fitness_steps: int
+    """Control steps of the fitness window (30 s rotate, 60 s pick)."""
+    reward_weights: Mapping[str, float]
+    """Reward term name → weight; the reward is ``Σ weight · term``."""
+
+    def bind(self, batch: Batch) -> None:
+        """Bind every field the task reads or writes (before the first step) and size its
+        per-environment state (goals, timers) to ``batch.nsim``."""
+        ...
+
+    def reset(self, ids: np.ndarray, rng: np.random.Generator) -> None:
+        """Write the start state (qpos, qvel, ctrl, goal) of simulations ``ids`` (int, (k,))
+        into the bound arrays. The environment has reset them to the model defaults
+        beforehand and runs ``forward`` on them afterwards."""
+        ...
+
+    def apply_action(self, action: np.ndarray) -> None:
+        """Write the controls of ``action`` ((num_envs, nu), in [-1, 1]) — joint position
+        targets, and any external force — into the bound arrays; once per control step."""
+        ...
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(policy, critic)`` observations, ``(num_envs, d_policy)`` and ``(num_envs, d_critic)``."""
+        ...
+
+    def reward_terms(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        """Unweighted reward terms after a control step, ``name → (num_envs,)``; the names
+        are those of ``reward_weights``."""
+        ...
+
+    def terminated(self) -> np.ndarray:
+        """Bool ``(num_envs,)``: the episode ended in a terminal state (object dropped, …)."""
+        ...
+
+    def fitness_progress(self) -> np.ndarray:
+        """``(num_envs,)``: this control step's contribution to the fitness (rotate: rad turned
+        about the vertical; pick: seconds held)."""
+        ...
+
+    def fitness(self, progress_sum: np.ndarray) -> np.ndarray:
+        """``(num_envs,)`` fitness from the summed progress over the window (rotate: rad/s)."""
+        ...
+
+
+def cuda_available() -> bool:
+    """Whether torch sees a CUDA device (the condition for the Warp backend)."""
+    try:
+        import torch
+    except ImportError:  # torch is a core dependency, but the env itself does not need it
+        return False
+    return bool(torch.cuda.is_available())
+
+
+def resolve_backend(backend: Backend) -> str:
+    """The physics backend to run: ``cpu`` (``mujoco.batch.Batch``) or ``warp``.
+
+    ``auto`` is ``cpu`` here, and would be ``warp`` where a CUDA device is present if this
+    build had a Warp backend; it does not, so ``auto`` is always ``cpu`` and ``warp`` raises
+    :class:`BackendUnavailableError` with the reason.
+    """
+    if backend not in ("auto", "cpu", "warp"):
+        raise ValueError(f"unknown physics backend {backend!r}; known: auto, cpu, warp")
+    if backend == "cpu" or backend == "auto":
+        return "cpu"
+    if not cuda_available():
+        raise BackendUnavailableError(
+            "the MuJoCo Warp backend needs a CUDA device and this machine has none "
+            "(torch.cuda.is_available() is False); use backend='cpu'"
+        )
+    raise BackendUnavailableError(
+        "a CUDA device is present, but this build has no MuJoCo Warp environment yet "
+        "(mujoco-warp is not installed or wired); use backend='cpu'"
+    )
+
+
+@dataclass(frozen=True)
+class EnvStep:
+    """One control step of every environment."""
+
+    obs_policy: np.ndarray
+    """(num_envs, d_policy) float32; for an environment that ended, the first observation
+    of its new episode (the rsl-rl convention)."""
+    obs_critic: np.ndarray
+    """(num_envs, d_critic) float32, likewise."""
+    reward: np.ndarray
+    """(num_envs,) float64: Σ weight · term."""
+    terms: dict[str, np.ndarray]
+    """Weighted reward terms, name → (num_envs,) float64; they sum to ``reward``."""
+    terminated: np.ndarray
+    """(num_envs,) bool: the episode ended in a terminal state (or the physics failed)."""
+    truncated: np.ndarray
+    """(num_envs,) bool: the episode reached ``episode_steps`` (a time-out)."""
+    fitness_progress: np.ndarray
+    """(num_envs,) float64: the task's fitness progress of this step."""
+    physics_failed: np.ndarray
+    """(num_envs,) bool: MuJoCo raised in this simulation during the step (counted as terminated)."""
+
+
+def decimation_of(control_dt_s: float, timestep_s: float) -> int:
+    """Physics substeps per control step: ``control_dt_s / timestep_s`` rounded, at least 1.
+
+    The control period is then ``decimation · timestep_s``; :class:`TaskVecEnv` exposes it
+    as ``control_dt_s`` so rates are computed with the period actually simulated.
+    """
+    if control_dt_s <= 0 or timestep_s <= 0:
+        raise ValueError(f"control_dt_s and timestep_s must be > 0, got {control_dt_s}, {timestep_s}")
+    return max(1, round(control_dt_s / timestep_s))
+
+
+class TaskVecEnv:
+    """``num_envs`` copies of a :class:`BatchTask` stepped together at the task's control rate.
+
+    Args:
+        task: the task (its ``model`` is simulated as it is).
+        num_envs: parallel simulations.
+        nthread: threads of the batch (0: all CPUs).
+        seed: seed of the reset randomisation (``numpy.random.default_rng``).
+        auto_reset: reset environments that end inside :meth:`step` (training). ``False``
+            for a fitness window, in which nothing ends early and nothing times out.
+        backend: ``auto`` / ``cpu`` / ``warp`` (see :func:`resolve_backend`).
+    """
+
+    def __init__(
+        self,
+        task: BatchTask,
+        *,
+        num_envs: int,
+        nthread: int = 0,
+        seed: int = 0,
+        auto_reset: bool = True,
+        backend: Backend = "auto",
+    ) -> None:
+        if num_envs <= 0:
+            raise ValueError(f"num_envs must be > 0, got {num_envs}")
+        self.backend = resolve_backend(backend)
+        self.task = task
+        self.num_envs = int(num_envs)
+        self.num_actions = int(task.model.nu)
+        self.auto_reset = auto_reset
+        self.decimation = decimation_of(task.control_dt_s, task.model.opt.timestep)
+        self.control_dt_s = self.decimation * float(task.model.opt.timestep)
+        self.rng = np.random.default_rng(seed)
+        self.batch = Batch(task.model, nsim=self.num_envs, nthread=nthread, persistent=True)
+        # Bind before the first step: derived fields bound later read zeros until the next call.
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+        task.bind(self.batch)
+        self.episode_step = np.zeros(self.num_envs, dtype=np.int64)
+        """(num_envs,) control steps since each environment's last reset."""
+        self._weights = {k: float(w) for k, w in task.reward_weights.items()}
+        self._all = np.arange(self.num_envs)
+        self.obs_policy, self.obs_critic = self.reset()
+
+    def reset(self, ids: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Reset environments ``ids`` (all by default); returns every environment's observations."""
+        ids = self._all if ids is None else np.asarray(ids, dtype=np.int64)
+        if len(ids):
+            self._reset_ids(ids)
+        self.obs_policy, self.obs_critic = self._observe()
+        return self.obs_policy, self.obs_critic
+
+    def _reset_ids(self, ids: np.ndarray) -> None:
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self.task.reset(ids, self.rng)
+        self.batch.forward(ids)
+        self.episode_step[ids] = 0
+
+    def _observe(self) -> tuple[np.ndarray, np.ndarray]:
+        obs_policy, obs_critic = self.task.observe()
+        return (np.asarray(obs_policy, dtype=np.float32), np.asarray(obs_critic, dtype=np.float32))
+
+    def step(self, action: np.ndarray) -> EnvStep:
+        """Apply ``action`` ((num_envs, nu), in [-1, 1]) for one control step."""
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (self.num_envs, self.num_actions):
+            raise ValueError(f"action must be {(self.num_envs, self.num_actions)}, got {action.shape}")
+        self.task.apply_action(action)
+        failed = np.zeros(self.num_envs, dtype=bool)
+        try:
+            # VEL: positions and velocities (xpos, cvel, sensors) are current at the new state,
+            # at no extra cost in a persistent batch.
+            self.batch.step(nstep=self.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        except SimulationError as exc:  # the others ran to completion; these kept their state
+            failed[exc.ids] = True
+        self.episode_step += 1
+        raw = self.task.reward_terms(action)
+        terms = {k: self._weights[k] * np.asarray(raw[k], dtype=np.float64) for k in self._weights}
+        reward = np.sum(list(terms.values()), axis=0) if terms else np.zeros(self.num_envs)
+        progress = np.asarray(self.task.fitness_progress(), dtype=np.float64)
+        if self.auto_reset:
+            terminated = np.asarray(self.task.terminated(), dtype=bool) | failed
+            truncated = (self.episode_step >= self.task.episode_steps) & ~terminated
+            done = np.flatnonzero(terminated | truncated)
+            if len(done):
+                self._reset_ids(done)
+        else:
+            terminated = failed.copy()
+            truncated = np.zeros(self.num_envs, dtype=bool)
+            if failed.any():  # a failed simulation cannot go on; it restarts and the caller is told
+                self._reset_ids(np.flatnonzero(failed))
+        reward = np.where(failed, 0.0, reward)
+        self.obs_policy, self.obs_critic = self._observe()
+        return EnvStep(
+            obs_policy=self.obs_policy,
+            obs_critic=self.obs_critic,
+            reward=reward,
+            terms=terms,
+            terminated=terminated,
+            truncated=truncated,
+            fitness_progress=np.where(failed, 0.0, progress),
+            physics_failed=failed,
+        )
+
+
+def env_info(env: TaskVecEnv) -> dict[str, Any]:
+    """Facts of an environment for the resolved config of a run."""
+    return {
+        "task": env.task.name,
+        "num_envs": env.num_envs,
+        "num_actions": env.num_actions,
+        "backend": env.backend,
+        "physics_dt_s": float(env.task.model.opt.timestep),
+        "decimation": env.decimation,
+        "control_dt_s": env.control_dt_s,
+        "episode_steps": int(env.task.episode_steps),
+        "fitness_steps": int(env.task.fitness_steps),
+        "reward_weights": dict(env._weights),
+        "nthread": int(env.batch.nthread),
+    }
+
+
+__all__ = [
+    "Backend",
+    "BackendUnavailableError",
+    "BatchTask",
+    "EnvStep",
+    "TaskVecEnv",
+    "decimation_of",
+    "env_info",
+    "resolve_backend",
+]
