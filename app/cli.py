@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "app.commands.genome",
     "app.commands.kit",
     "app.commands.jobs",
+    "app.commands.evolve",
     "app.commands.studio",
 )
 """Modules that each define ``register(subparsers)``; their order is the help order."""

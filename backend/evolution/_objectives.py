@@ -40,9 +40,9 @@ class Objective:
     """Fidelity level, e.g. ``screen``."""
     description: str
     """One sentence for the studio's objective picker."""
-    seconds_per_eval: float
-    """Measured (or, for physics, SIM's stated) seconds of one evaluation on one core; the
-    studio multiplies by population / processes for a time-per-generation estimate."""
+    seconds_per_eval: float | None
+    """Measured (for physics: the simulation stage's stated) seconds of one evaluation on one
+    core, None where nobody measured it; see :meth:`time_per_generation_s`."""
     evaluate: Evaluate = field(repr=False, compare=False)
     params: tuple[str, ...] = ()
     """Names of the parameters the run's config must give (``objective_params``)."""
@@ -65,9 +65,25 @@ class Objective:
             out["topology"] = _check_topology(out["topology"])
         return out
 
-    def time_per_generation_s(self, population: int, processes: int) -> float:
-        """Estimated wall time of one generation, s (evaluations only, no cache hits)."""
+    def time_per_generation_s(self, population: int, processes: int) -> float | None:
+        """Estimated wall time of one generation, s: evaluations only (no decoding, no cache
+        hits), ``population`` of them on ``processes`` workers; None when unmeasured."""
+        if self.seconds_per_eval is None:
+            return None
         return self.seconds_per_eval * -(-population // max(processes, 1))
+
+    def to_dict(self, *, population: int = 32, processes: int = 2) -> dict[str, Any]:
+        """The studio's picker entry (with the time estimate for ``population``/``processes``)."""
+        return {
+            "key": self.key,
+            "name": self.name,
+            "tier": self.tier,
+            "description": self.description,
+            "params": list(self.params),
+            "physics": self.physics,
+            "seconds_per_eval": self.seconds_per_eval,
+            "time_per_generation_s": self.time_per_generation_s(population, processes),
+        }
 
 
 def _check_topology(value: Any) -> list[int]:
@@ -137,11 +153,13 @@ def _load_physics() -> None:
     if _physics_loaded:
         return
     _physics_loaded = True
+    from backend.evolution import _physics
+
     try:
-        from backend.evolution import _physics
-    except ImportError:  # the simulation stage (or mujoco) is not there: geometric only
+        found = _physics.physics_objectives()
+    except ImportError:  # the simulation stage (or its API) is not there: geometric only
         return
-    for obj in _physics.physics_objectives():
+    for obj in found:
         _REGISTRY.setdefault(obj.key, obj)
 
 

@@ -27,7 +27,9 @@ import os
 import pickle
 import signal
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -40,7 +42,14 @@ from backend.evolution._fitness import Outcome, graded_fitness
 from backend.evolution._objectives import ObjectiveError, get_objective
 from backend.evolution._raw_space import design_to_vector, vector_to_design
 from backend.evolution._search import CMASearcher, RandomGenomeSearcher, SamplerSearcher
-from backend.evolution._store import STORE_FILE, Evaluation, EvaluationStore, design_hash, summarise
+from backend.evolution._store import (
+    STORE_FILE,
+    Evaluation,
+    EvaluationStore,
+    GenerationStats,
+    design_hash,
+    summarise,
+)
 from backend.evolution._worker import evaluate_item
 
 CONFIG_FILE = "config.json"
@@ -56,9 +65,9 @@ evaluation is committed. Unset in normal use."""
 
 
 class Executor(Protocol):
-    """What the run needs of an executor: an ordered ``map`` and its width."""
+    """What the run needs of an executor (:mod:`backend.jobs`' executors have it)."""
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]: ...
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Future: ...
 
 
 @dataclass
@@ -277,17 +286,17 @@ class EvolutionRun:
         self,
         executor: Executor,
         *,
-        chunk: int = 4,
         should_stop: Callable[[], bool] = lambda: False,
         on_evaluation: Callable[[Evaluation], None] | None = None,
-        on_generation: Callable[[Any], None] | None = None,
+        on_generation: Callable[[GenerationStats], None] | None = None,
         progress: Callable[[int, int, int], None] | None = None,
     ) -> str:
-        """Run (or resume) to ``config.generations``; returns ``finished`` or ``stopped``.
+        """Run (or resume) to ``config.generations``; returns ``finished`` or ``stopped``
+        (``should_stop`` said so; asked after every evaluation).
 
-        ``chunk``: evaluations sent to the executor at once (its width, or a small multiple):
-        results are committed per chunk, so a kill loses at most one chunk of work.
-        ``progress(generation, done, total)`` is called after every chunk.
+        A generation's distinct, not yet stored designs go to ``executor`` at once and
+        each result is committed as it comes back, so a kill loses only what was in
+        flight. ``progress(generation, done, total)`` follows every evaluation.
         """
         cfg = self.config
         obj = get_objective(cfg.objective)
@@ -306,57 +315,15 @@ class EvolutionRun:
                 st.rng = np.random.get_state()
                 self._save_state(st)
             X = st.pending
-            designs, genomes, errors = self._designs(st, X)
-            hashes = [None if d is None else design_hash(d.to_json()) for d in designs]
-            done = self.store.generation(g)
-            for i in range(len(X)):
-                if i not in done and designs[i] is None:
-                    self._commit(
-                        self._undecodable(g, i, X[i], genomes[i], errors[i], obj), done, on_evaluation
-                    )
-            waiting = [i for i in range(len(X)) if i not in done]
-            if progress:
-                progress(g, len(done), len(X))
-            while waiting:
-                if should_stop():
-                    return "stopped"
-                # One chunk of distinct, not yet evaluated designs; a repeat waits for the
-                # first copy's result and is then served from the cache.
-                part: list[int] = []
-                later: list[int] = []
-                for i in waiting:
-                    hit = self.store.cached(hashes[i], obj.key)
-                    if hit is not None:
-                        self._commit(self._from_cache(g, i, X[i], genomes[i], hit), done, on_evaluation)
-                    elif len(part) < max(chunk, 1) and hashes[i] not in {hashes[j] for j in part}:
-                        part.append(i)
-                    else:
-                        later.append(i)
-                items = [
-                    {
-                        "objective": obj.key,
-                        "params": cfg.objective_params,
-                        "design": designs[i].to_json(),
-                        "seed": cfg.seed,
-                    }
-                    for i in part
-                ]
-                results = executor.map(evaluate_item, items) if items else []
-                for i, res in zip(part, results, strict=True):
-                    self._commit(
-                        self._evaluation(g, i, X[i], designs[i], genomes[i], res, obj), done, on_evaluation
-                    )
-                waiting = later
-                if progress:
-                    progress(g, len(done), len(X))
-            evals = [done[i] for i in range(len(X))]
+            if not self._evaluate_generation(st, X, obj, executor, should_stop, on_evaluation, progress):
+                return "stopped"
+            evals = [e for _, e in sorted(self.store.generation(g).items())]
             f = np.array([e.fitness for e in evals], dtype=np.float64)
             np.random.set_state(st.rng)
             st.searcher.tell(X, f)
             st.rng = np.random.get_state()
-            stats = summarise(
-                g, evals, st.best_so_far, getattr(st.searcher, "sigma", None), time.perf_counter() - t0
-            )
+            sigma = getattr(st.searcher, "sigma", None)
+            stats = summarise(g, evals, st.best_so_far, sigma, time.perf_counter() - t0)
             self.store.add_generation(stats)
             st.best_so_far = stats.best_so_far
             st.generation, st.pending = g + 1, None
@@ -364,6 +331,73 @@ class EvolutionRun:
             if on_generation:
                 on_generation(stats)
         return "finished"
+
+    def _evaluate_generation(self, st, X, obj, executor, should_stop, on_evaluation, progress) -> bool:
+        """Store an evaluation for every vector of generation ``st.generation``; False if
+        stopped first."""
+        cfg, g = self.config, st.generation
+        designs, genomes, errors = self._designs(st, X)
+        hashes = [None if d is None else design_hash(d.to_json()) for d in designs]
+        done = self.store.generation(g)
+        first: dict[str, int] = {}  # design hash -> the index that evaluates it
+        for i in range(len(X)):
+            if i in done:
+                continue
+            if designs[i] is None:
+                self._commit(self._undecodable(g, i, X[i], genomes[i], errors[i], obj), done, on_evaluation)
+            elif (hit := self.store.cached(hashes[i], obj.key)) is not None:
+                self._commit(self._from_cache(g, i, X[i], genomes[i], hit), done, on_evaluation)
+            else:
+                first.setdefault(hashes[i], i)
+        if progress:
+            progress(g, len(done), len(X))
+
+        def item(i: int) -> dict[str, Any]:
+            return {
+                "objective": obj.key,
+                "params": cfg.objective_params,
+                "design": designs[i].to_json(),
+                "seed": cfg.seed,
+            }
+
+        futures = {executor.submit(evaluate_item, item(i)): i for i in first.values()}
+        deaths: dict[int, int] = {}
+        try:
+            while futures:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    i = futures.pop(fut)
+                    try:
+                        res = fut.result()
+                    except BrokenProcessPool:
+                        # A worker process died (a crash in native code, or killed): every
+                        # future of the pool fails; resubmit, and give up on a design that
+                        # takes a second worker down with it.
+                        deaths[i] = deaths.get(i, 0) + 1
+                        if deaths[i] < 2:
+                            futures[executor.submit(evaluate_item, item(i))] = i
+                            continue
+                        res = _failed("worker process died while evaluating this design")
+                    except Exception as exc:  # the executor itself failed this item
+                        res = _failed(f"{type(exc).__name__}: {exc}")
+                    self._commit(
+                        self._evaluation(g, i, X[i], designs[i], genomes[i], res, obj), done, on_evaluation
+                    )
+                    if progress:
+                        progress(g, len(done), len(X))
+                if futures and should_stop():
+                    return False
+        finally:
+            for fut in futures:
+                fut.cancel()
+        for i in range(len(X)):  # repeats within the generation: the first copy's result
+            if i not in done:
+                self._commit(
+                    self._from_cache(g, i, X[i], genomes[i], done[first[hashes[i]]]), done, on_evaluation
+                )
+        if progress:
+            progress(g, len(done), len(X))
+        return True
 
     def _commit(self, e: Evaluation, done: dict[int, Evaluation], hook) -> None:
         self.store.add(e)
@@ -430,9 +464,13 @@ class EvolutionRun:
         )
 
 
-class SerialExecutor:
-    """Evaluate in this process, one after another (tests, debugging, ``executor=thread``
-    falls back to it when no job executor is given)."""
-
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
-        return [fn(x) for x in items]
+def _failed(message: str) -> dict[str, Any]:
+    return {
+        "raw_fitness": 0.0,
+        "stage": "error",
+        "stage_score": 0.0,
+        "details": {},
+        "error": message,
+        "seconds": 0.0,
+        "worker": "driver",
+    }

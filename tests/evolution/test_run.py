@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from backend.evolution import ConfigError, EvolutionRun, RunConfig
-from backend.evolution._run import STATE_FILE, SerialExecutor
+from backend.evolution._run import STATE_FILE
+from backend.jobs import ThreadExecutor
 
 
 def _keys(run: EvolutionRun) -> list[tuple]:
@@ -16,7 +17,7 @@ def _keys(run: EvolutionRun) -> list[tuple]:
 
 
 def _stop_after(n: int):
-    """A should_stop that says stop on its n-th call (the loop asks before every chunk)."""
+    """A should_stop that says stop on its n-th call (the loop asks after every evaluation)."""
     calls = [0]
 
     def stop() -> bool:
@@ -31,19 +32,19 @@ RAW = RunConfig(objective="reach/screen", method="raw-cma", generations=3, popul
 
 def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path) -> None:
     ref = EvolutionRun.create(tmp_path / "ref", RAW)
-    assert ref.run(SerialExecutor(), chunk=1) == "finished"
+    assert ref.run(ThreadExecutor(1)) == "finished"
     expected = _keys(ref)
     assert len(expected) == 12 and [k[:2] for k in expected] == [(g, i) for g in range(3) for i in range(4)]
     for n in (2, 5, 9):  # mid-generation, and after a generation's tell
         d = tmp_path / f"r{n}"
         a = EvolutionRun.create(d, RAW)
-        assert a.run(SerialExecutor(), chunk=1, should_stop=_stop_after(n)) == "stopped"
+        assert a.run(ThreadExecutor(1), should_stop=_stop_after(n)) == "stopped"
         stored = a.store.count()
         a.close()
         # The global RNG is disturbed in between, as another run in this process would.
         np.random.seed(12345)
         b = EvolutionRun.open(d)
-        assert b.run(SerialExecutor(), chunk=1) == "finished"
+        assert b.run(ThreadExecutor(1)) == "finished"
         assert _keys(b) == expected
         assert b.store.count() == 12 and stored < 12
     gens = ref.store.generations()
@@ -53,18 +54,18 @@ def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path) -> None:
 
 def test_resume_does_not_recompute_stored_evaluations(tmp_path) -> None:
     run = EvolutionRun.create(tmp_path / "r", RAW)
-    run.run(SerialExecutor(), chunk=1, should_stop=_stop_after(3))
+    run.run(ThreadExecutor(1), should_stop=_stop_after(3))
     first = {(e.generation, e.index): e.worker for e in run.store.iter_all()}
     run.close()
     calls = []
 
-    class Counting(SerialExecutor):
-        def map(self, fn, items):
-            calls.extend(items)
-            return super().map(fn, items)
+    class Counting(ThreadExecutor):
+        def submit(self, fn, *args):
+            calls.append(args)
+            return super().submit(fn, *args)
 
     again = EvolutionRun.open(tmp_path / "r")
-    again.run(Counting(), chunk=1)
+    again.run(Counting(1))
     assert len(calls) + len(first) == 12 - sum(
         e.cached for e in again.store.iter_all() if (e.generation, e.index) not in first
     )
@@ -75,7 +76,7 @@ def test_resume_does_not_recompute_stored_evaluations(tmp_path) -> None:
 def test_failing_fitness_marks_that_evaluation_and_the_run_goes_on(tmp_path, flaky_objective) -> None:
     cfg = RunConfig(objective=flaky_objective, method="random-sampler", generations=2, population=6, seed=1)
     run = EvolutionRun.create(tmp_path / "f", cfg)
-    assert run.run(SerialExecutor()) == "finished"
+    assert run.run(ThreadExecutor(1)) == "finished"
     evals = list(run.store.iter_all())
     assert len(evals) == 12
     failed = [e for e in evals if e.stage == "error"]
@@ -100,12 +101,12 @@ def test_cache_serves_a_repeated_design(tmp_path) -> None:
     run = EvolutionRun.create(tmp_path / "c", cfg)
     calls = []
 
-    class Counting(SerialExecutor):
-        def map(self, fn, items):
-            calls.extend(items)
-            return super().map(fn, items)
+    class Counting(ThreadExecutor):
+        def submit(self, fn, *args):
+            calls.append(args)
+            return super().submit(fn, *args)
 
-    run.run(Counting(), chunk=1)
+    run.run(Counting(1))
     evals = list(run.store.iter_all())
     assert len({e.design_hash for e in evals}) == len(calls)
     assert sum(e.cached for e in evals) == len(evals) - len(calls) > 0
