@@ -50,9 +50,11 @@ class BatchTask(Protocol):
     reward_weights: Mapping[str, float]
     """Reward term name → weight; the reward is ``Σ weight · term``."""
 
-    def bind(self, batch: Batch) -> None:
+    def bind(self, batch: Batch, *, fitness: bool) -> None:
         """Bind every field the task reads or writes (before the first step) and size its
-        per-environment state (goals, timers) to ``batch.nsim``."""
+        per-environment state (goals, timers) to ``batch.nsim``. ``fitness``: the batch runs
+        the fitness window (e.g. pick's pull is always on there). A task is bound to one
+        batch at a time; binding again moves it to the new batch."""
         ...
 
     def reset(self, ids: np.ndarray, rng: np.random.Generator) -> None:
@@ -64,6 +66,11 @@ class BatchTask(Protocol):
     def apply_action(self, action: np.ndarray) -> None:
         """Write the controls of ``action`` ((num_envs, nu), in [-1, 1]) — joint position
         targets, and any external force — into the bound arrays; once per control step."""
+        ...
+
+    def post_step(self) -> None:
+        """Called right after the physics of each control step, before :meth:`reward_terms`,
+        :meth:`fitness_progress` and :meth:`terminated` (which then read what it computed)."""
         ...
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
@@ -192,7 +199,7 @@ class TaskVecEnv:
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
-        task.bind(self.batch)
+        task.bind(self.batch, fitness=not auto_reset)
         self.episode_step = np.zeros(self.num_envs, dtype=np.int64)
         """(num_envs,) control steps since each environment's last reset."""
         self._weights = {k: float(w) for k, w in task.reward_weights.items()}
@@ -231,6 +238,7 @@ class TaskVecEnv:
         except SimulationError as exc:  # the others ran to completion; these kept their state
             failed[exc.ids] = True
         self.episode_step += 1
+        self.task.post_step()
         raw = self.task.reward_terms(action)
         terms = {k: self._weights[k] * np.asarray(raw[k], dtype=np.float64) for k in self._weights}
         reward = np.sum(list(terms.values()), axis=0) if terms else np.zeros(self.num_envs)

@@ -1,0 +1,438 @@
+"""From a design to a simulation-ready setup, or a rejection with the paper's fitness.
+
+Stages (the paper's rejection values; each with a ``stage_score`` in [0, 1] saying how
+close the body came to passing the stage where it stopped, for graded rejection):
+
+1. ``compile`` (−1000): the compiler finds the design invalid. Score: 0.
+2. ``motor_fit`` (−950): the kit cannot be built (a motor does not fit, a joint is
+   locked, a part splits). Score: share of joints whose motor fits.
+3. ``pose`` (−900): no neutral pose: no mount × joint pose × object placement brings
+   enough segments close to the object without self-collision. Score: how near the
+   nearest required segments came (1 at the threshold, 0 at the sensor cutoff).
+4. ``drop`` (−850): poses exist, but the object does not come to rest (it rolls off the
+   root, or the fingers knock it away) in any of them. Score: the best share of the
+   settling time the object stayed in place.
+
+The neutral-pose search is one batched ``mujoco.rollout`` per mount over joint poses ×
+drop points, each held for :attr:`PoseSearchConfig.settle_s` with the servos at the pose.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from backend.design import Design
+from backend.simulation._model import Layout, Mount, SimState, build_scene, kit_for
+from backend.simulation._objects import OBJECTS, ObjectSpec, object_names
+from backend.simulation._task import Task
+
+Stage = Literal["compile", "motor_fit", "pose", "drop", "done"]
+REJECTION_FITNESS: dict[str, float] = {
+    "compile": -1000.0,
+    "motor_fit": -950.0,
+    "pose": -900.0,
+    "drop": -850.0,
+}
+"""The paper's fitness of a rejected design, by the stage that rejected it."""
+
+
+@dataclass(frozen=True)
+class PoseSearchConfig:
+    """The neutral-pose search (every field a reason)."""
+
+    n_poses: int = 12
+    """Joint poses per mount: the rest pose plus random ones inside the limits."""
+    pose_shrink: float = 0.8
+    """Random poses stay within this share of each joint's range around its middle (the
+    limit stops are where the sweep found contact)."""
+    drop_grid: int = 3
+    """Drop points per mount: a ``drop_grid`` x ``drop_grid`` grid ..."""
+    drop_span_m: float = 0.02
+    """... spanning ±this around the root's centre (xy)."""
+    drop_clearance_m: float = 0.003
+    """The object starts this far above what it lands on."""
+    settle_s: float = 1.0
+    """How long each candidate is held to see the object come to rest."""
+    near_m: float = 0.015
+    """A segment is "close to the object" within this distance."""
+    min_near_segments: int = 1
+    """Segments that must be close (at most the design's number of segments); the search
+    prefers poses with more."""
+    reach_sweeps: int = 2
+    """Coordinate-descent sweeps of the reaching pose (each joint over 9 angles)."""
+    rest_speed_m_s: float = 0.03
+    """The object is at rest below this speed at the end of settling ..."""
+    rest_spin_rad_s: float = 0.5
+    """... and below this spin."""
+    stay_radius_m: float = 0.03
+    """... and within this of where it was placed (xy), not fallen more than 2 cm."""
+    reference_object: str = "cube_6cm"
+    """Object the search places (then every task object is settled at the chosen pose)."""
+    preset: str = "preview"
+    """Kit preset (``backend.fabrication.PRESETS``) the simulated robot is built from."""
+    nthread: int = 2
+    """Rollout threads."""
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A design rejected before training, as the paper scores it."""
+
+    fitness: float
+    stage: Stage
+    stage_score: float
+    reason: str
+    seconds: float
+    details: dict = field(default_factory=dict)
+
+
+@dataclass
+class Setup:
+    """A design ready to simulate on a task: models (one per object, same layout), the
+    neutral pose and a settled start state per model."""
+
+    design: Design
+    task: Task
+    kit: object
+    mount: Mount
+    layout: Layout
+    models: list
+    """``mujoco.MjModel`` per object (same size signature and :class:`Layout`)."""
+    object_names: list[str]
+    q0: np.ndarray
+    """(nu,) neutral pose = the servos' targets at the start, rad."""
+    initial_state: np.ndarray
+    """(n_models, nstate) settled ``mjSTATE_FULLPHYSICS`` start state per model, time 0."""
+    seconds: float
+    details: dict = field(default_factory=dict)
+
+    def initial_sim_state(self) -> SimState:
+        """:class:`SimState` (n_models, ...) of the start states."""
+        m = self.models[0]
+        return SimState.from_rollout(m, self.initial_state, np.zeros((len(self.models), m.nsensordata)))
+
+
+def _full_state(model, data) -> np.ndarray:
+    import mujoco
+
+    s = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return s
+
+
+def _robot_geoms(model) -> np.ndarray:
+    """Geom ids of the robot's collision pieces."""
+    obj = model.body("object").id
+    return np.array(
+        [g for g in range(model.ngeom) if model.geom_bodyid[g] not in (0, obj) and model.geom_contype[g]],
+        dtype=int,
+    )
+
+
+def _self_collides(model, data, robot_geoms: set, *, tol_m: float = 1e-3) -> bool:
+    for c in data.contact[: data.ncon]:
+        if c.dist < -tol_m and c.geom1 in robot_geoms and c.geom2 in robot_geoms:
+            return True
+    return False
+
+
+def _touches_table(model, data, robot_geoms: set, *, tol_m: float = 1e-3) -> bool:
+    table = model.geom("table").id if "table" in [model.geom(i).name for i in range(model.ngeom)] else -1
+    for c in data.contact[: data.ncon]:
+        pair = {c.geom1, c.geom2}
+        if table in pair and pair & robot_geoms and c.dist < -tol_m:
+            return True
+    return False
+
+
+def _footprint(obj: ObjectSpec) -> np.ndarray:
+    """(5, 2) xy offsets (centre, 4 corners at 90 % of the half extent) for drop rays."""
+    hx, hy = 0.45 * obj.size_m[0], 0.45 * obj.size_m[1]
+    return np.array([[0, 0], [hx, hy], [hx, -hy], [-hx, hy], [-hx, -hy]])
+
+
+def _landing_z(model, data, xy: np.ndarray, obj: ObjectSpec, robot_geoms: set) -> float | None:
+    """Height of the object's centre resting on the robot at ``xy`` (rays down over its
+    footprint onto the robot's collision pieces), or ``None`` if the centre ray misses."""
+    import mujoco
+
+    geomid = np.zeros(1, dtype=np.int32)
+    hits = []
+    for k, off in enumerate(_footprint(obj)):
+        start = np.array([xy[0] + off[0], xy[1] + off[1], 0.5])
+        d = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid)
+        if d >= 0 and int(geomid[0]) in robot_geoms:
+            hits.append(start[2] - d)
+        elif k == 0:
+            return None
+    return max(hits) + obj.half_height_m
+
+
+def _reaching_pose(model, data, lay, obj, robot, table_z, cfg) -> np.ndarray | None:
+    """Joint angles that bring the segments closest to the object placed at the root's
+    centre (coordinate descent on the summed segment distances, no self-collision)."""
+    import mujoco
+
+    xy = lay.root_pos_m[:2]
+    q = np.clip(np.zeros(lay.nu), lay.ctrl_low, lay.ctrl_high)
+
+    def place(qq):
+        mujoco.mj_resetData(model, data)
+        data.qpos[lay.joint_qpos] = qq
+        data.qpos[lay.obj_qpos : lay.obj_qpos + 3] = [0, 0, -1.0]
+        mujoco.mj_forward(model, data)
+        z = (
+            table_z + obj.half_height_m + 1e-4
+            if table_z is not None
+            else _landing_z(model, data, xy, obj, robot)
+        )
+        if z is None:
+            return None
+        data.qpos[lay.obj_qpos : lay.obj_qpos + 7] = [xy[0], xy[1], z + cfg.drop_clearance_m, 1, 0, 0, 0]
+        mujoco.mj_forward(model, data)
+        if _self_collides(model, data, robot):
+            return None
+        d = np.array([data.sensordata[lay.sensors[f"dist/{n}"][0]] for n in lay.link_names[1:]])
+        return float(np.sum(np.maximum(d, 0.0)) + 10.0 * np.sum(np.maximum(-d - 2e-3, 0.0)))
+
+    best = place(q)
+    if best is None:
+        return None
+    for _ in range(cfg.reach_sweeps):
+        for j in range(lay.nu):
+            for v in np.linspace(lay.ctrl_low[j], lay.ctrl_high[j], 9)[1:-1]:
+                trial = q.copy()
+                trial[j] = v
+                c = place(trial)
+                if c is not None and c < best:
+                    best, q = c, trial
+    return q
+
+
+def _build_or_reject(design: Design, cfg: PoseSearchConfig, t0: float):
+    from backend.compiler import compile_design
+
+    compiled = compile_design(design, resolution=64)
+    if not compiled.valid:
+        msg = "; ".join(f"{r.code}: {r.message}" for r in compiled.reasons[:2])
+        return None, Rejection(REJECTION_FITNESS["compile"], "compile", 0.0, msg, time.perf_counter() - t0)
+    kit = kit_for(design, cfg.preset)
+    if kit.rejected:
+        n = max(len(kit.mounts), 1)
+        bad = {r.joint for r in kit.reasons if getattr(r, "joint", "")}
+        fits = sum(1 for m in kit.mounts if not m.reasons and m.name not in bad) / n
+        first = kit.reasons[0]
+        return None, Rejection(
+            REJECTION_FITNESS["motor_fit"],
+            "motor_fit",
+            float(fits),
+            f"{first.code}: {first.message}",
+            time.perf_counter() - t0,
+            {"reasons": [r.code for r in kit.reasons]},
+        )
+    return kit, None
+
+
+def prepare(
+    design: Design, task: Task, *, seed: int = 0, config: PoseSearchConfig | None = None
+) -> Setup | Rejection:
+    """The design's :class:`Setup` on ``task``, or the :class:`Rejection` of the first
+    stage it fails (module docstring)."""
+    import mujoco
+    import mujoco.rollout
+
+    cfg = config or PoseSearchConfig()
+    t0 = time.perf_counter()
+    kit, rej = _build_or_reject(design, cfg, t0)
+    if rej is not None:
+        return rej
+    rng = np.random.default_rng(seed)
+    ref = OBJECTS[cfg.reference_object]
+    root_v = np.asarray(kit.parts["root"].carved.vertices)
+    mounts = task.mounts(root_extent_z_m=float(root_v[:, 2].max()), object_height_m=ref.size_m[2])
+    table_z = task.table_top_z_m()
+    n_seg = len(kit.mounts)
+    need = max(1, min(cfg.min_near_segments, n_seg))
+    best_near_score = 0.0
+    best_stay = 0.0
+    chosen = None
+    for mount in mounts:
+        model, lay = build_scene(kit, mount, ref, table_top_z_m=table_z)
+        data = mujoco.MjData(model)
+        robot = set(_robot_geoms(model).tolist())
+        mid, half = 0.5 * (lay.ctrl_low + lay.ctrl_high), 0.5 * (lay.ctrl_high - lay.ctrl_low)
+        poses = [np.clip(np.zeros(lay.nu), lay.ctrl_low, lay.ctrl_high)]
+        poses += list(mid + cfg.pose_shrink * half * rng.uniform(-1, 1, size=(cfg.n_poses - 1, lay.nu)))
+        reach = _reaching_pose(model, data, lay, ref, robot, table_z, cfg)
+        if reach is not None:
+            poses.insert(1, reach)
+            poses.insert(2, 0.5 * (reach + poses[0]))
+        g = np.linspace(-cfg.drop_span_m, cfg.drop_span_m, cfg.drop_grid)
+        drops_xy = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2) + lay.root_pos_m[:2]
+        starts, meta = [], []
+        for pi, q in enumerate(poses):
+            mujoco.mj_resetData(model, data)
+            data.qpos[lay.joint_qpos] = q
+            data.qpos[lay.obj_qpos : lay.obj_qpos + 3] = [0, 0, -1.0]
+            mujoco.mj_forward(model, data)
+            if _self_collides(model, data, robot) or (
+                table_z is not None and _touches_table(model, data, robot)
+            ):
+                continue
+            for xy in drops_xy:
+                if table_z is None:
+                    z = _landing_z(model, data, xy, ref, robot)
+                    if z is None:
+                        continue
+                    z += cfg.drop_clearance_m
+                else:
+                    z = table_z + ref.half_height_m + 1e-4
+                data.qpos[lay.obj_qpos : lay.obj_qpos + 7] = [xy[0], xy[1], z, 1, 0, 0, 0]
+                data.qvel[:] = 0
+                data.ctrl[:] = q
+                mujoco.mj_forward(model, data)
+                # an object placed into the robot would be shot out: skip interpenetrating starts
+                if any(
+                    c.dist < -2e-3
+                    and model.geom_bodyid[c.geom1] != model.geom_bodyid[c.geom2]
+                    and model.body("object").id in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
+                    for c in data.contact[: data.ncon]
+                ):
+                    continue
+                starts.append(_full_state(model, data))
+                meta.append((pi, xy.copy(), z))
+        if not starts:
+            continue
+        x0 = np.array(starts)
+        nstep = int(round(cfg.settle_s / model.opt.timestep))
+        ctrl = np.array([poses[pi] for pi, _, _ in meta])[:, None, :].repeat(nstep, axis=1)
+        datas = [mujoco.MjData(model) for _ in range(cfg.nthread)]
+        st, sd = mujoco.rollout.rollout(model, datas, x0, ctrl)
+        n, T = st.shape[:2]
+        s_all = SimState.from_rollout(model, st, sd)
+        pos = s_all.object_pos(lay).reshape(n, T, 3)
+        start_pos = np.array([[xy[0], xy[1], z] for _, xy, z in meta])
+        in_place = (np.linalg.norm(pos[:, :, :2] - start_pos[:, None, :2], axis=2) < cfg.stay_radius_m) & (
+            pos[:, :, 2] > start_pos[:, None, 2] - 0.02
+        )
+        stay_share = np.cumprod(in_place, axis=1).mean(axis=1)
+        end = SimState.from_rollout(model, st[:, -1], sd[:, -1])
+        dist = end.link_distances(lay)[:, 1:]  # segments only (the root is the palm)
+        near = (dist < cfg.near_m).sum(axis=1)
+        nearest = np.sort(dist, axis=1)[:, :need]
+        near_score = np.clip(1.0 - (nearest - cfg.near_m) / (0.1 - cfg.near_m), 0.0, 1.0).mean(axis=1)
+        v = np.linalg.norm(end.object_linvel(lay), axis=1)
+        w = np.linalg.norm(end.object_angvel(lay), axis=1)
+        rest = (v < cfg.rest_speed_m_s) & (w < cfg.rest_spin_rad_s) & in_place[:, -1]
+        pose_ok = near >= need
+        best_near_score = max(best_near_score, float(near_score.max()))
+        if pose_ok.any():
+            best_stay = max(best_stay, float(stay_share[pose_ok].max()))
+        ok = np.flatnonzero(pose_ok & rest)
+        if len(ok):
+            centre = np.linalg.norm(start_pos[ok, :2] - lay.root_pos_m[:2], axis=1)
+            k = ok[np.lexsort((centre, v[ok], -near[ok]))[0]]
+            cand = (near[k], -v[k])
+            if chosen is None or cand > chosen[0]:
+                chosen = (cand, mount, poses[meta[k][0]], meta[k][1], int(near[k]), len(starts))
+            if mount is mounts[0]:
+                break  # the nominal mount works: keep it
+    details = {"min_near_segments": need}
+    if chosen is None:
+        any_pose = best_stay > 0.0 or best_near_score >= 1.0
+        if not any_pose:
+            return Rejection(
+                REJECTION_FITNESS["pose"],
+                "pose",
+                best_near_score,
+                f"no neutral pose brings {need} segment(s) within {cfg.near_m * 100:.1f} cm of the object",
+                time.perf_counter() - t0,
+                details,
+            )
+        return Rejection(
+            REJECTION_FITNESS["drop"],
+            "drop",
+            best_stay,
+            "the object does not come to rest in any neutral pose",
+            time.perf_counter() - t0,
+            details,
+        )
+    _, mount, q0, xy, n_near, n_tried = chosen
+    return _settle_objects(
+        design, task, kit, mount, q0, xy, cfg, t0, {**details, "near_segments": n_near, "candidates": n_tried}
+    )
+
+
+def _settle_objects(design, task, kit, mount, q0, xy, cfg, t0, details) -> Setup | Rejection:
+    """Settle every task object at the chosen pose and drop point; keep those that rest."""
+    import mujoco
+    import mujoco.rollout
+
+    table_z = task.table_top_z_m()
+    names = object_names(task.config.objects)
+    models, states, kept, dropped, lay0 = [], [], [], [], None
+    for name in names:
+        obj = OBJECTS[name]
+        model, lay = build_scene(kit, mount, obj, table_top_z_m=table_z)
+        data = mujoco.MjData(model)
+        robot = set(_robot_geoms(model).tolist())
+        data.qpos[lay.joint_qpos] = q0
+        data.qpos[lay.obj_qpos : lay.obj_qpos + 3] = [0, 0, -1.0]
+        mujoco.mj_forward(model, data)
+        if table_z is None:
+            z = _landing_z(model, data, xy, obj, robot)
+            if z is None:
+                dropped.append(name)
+                continue
+            z += cfg.drop_clearance_m
+        else:
+            z = table_z + obj.half_height_m + 1e-4
+        data.qpos[lay.obj_qpos : lay.obj_qpos + 7] = [xy[0], xy[1], z, 1, 0, 0, 0]
+        data.ctrl[:] = q0
+        mujoco.mj_forward(model, data)
+        x0 = _full_state(model, data)[None]
+        nstep = int(round(cfg.settle_s / model.opt.timestep))
+        st, sd = mujoco.rollout.rollout(model, [mujoco.MjData(model)], x0, np.tile(q0, (1, nstep, 1)))
+        end = SimState.from_rollout(model, st[:, -1], sd[:, -1])
+        p = end.object_pos(lay)[0]
+        v = float(np.linalg.norm(end.object_linvel(lay)[0]))
+        if np.linalg.norm(p[:2] - xy) > cfg.stay_radius_m or p[2] < z - 0.02 or v > cfg.rest_speed_m_s:
+            dropped.append(name)
+            continue
+        s = st[0, -1].copy()
+        s[0] = 0.0  # time
+        models.append(model)
+        states.append(s)
+        kept.append(name)
+        lay0 = lay0 or lay
+    if not models:
+        return Rejection(
+            REJECTION_FITNESS["drop"],
+            "drop",
+            0.0,
+            "no task object comes to rest at the neutral pose",
+            time.perf_counter() - t0,
+            {**details, "dropped_objects": dropped},
+        )
+    return Setup(
+        design=design,
+        task=task,
+        kit=kit,
+        mount=mount,
+        layout=lay0,
+        models=models,
+        object_names=kept,
+        q0=np.asarray(q0, dtype=np.float64),
+        initial_state=np.array(states),
+        seconds=time.perf_counter() - t0,
+        details={
+            **details,
+            "mount": mount.name,
+            "drop_xy_m": [float(x) for x in xy],
+            "dropped_objects": dropped,
+        },
+    )
