@@ -50,7 +50,7 @@ class JobContext:
 
     def progress(self, stage: str, fraction: float, message: str = "") -> None:
         """Report progress: ``fraction`` in [0, 1] of ``stage`` (``ValueError`` otherwise)."""
-        p = Progress(stage, float(fraction) if not isinstance(fraction, bool) else fraction, message)
+        p = Progress(stage, fraction, message)  # validates: a real number in [0, 1], strings for the rest
         now = time.monotonic()
         if (
             stage == self._last_stage

@@ -22,6 +22,11 @@ def fail(ctx: JobContext, params: dict) -> dict:
     raise RuntimeError(params.get("message", "boom"))
 
 
+def crash(ctx: JobContext, params: dict) -> dict:
+    """Dies as a segfaulting extension would: no exception, no cleanup."""
+    os._exit(3)
+
+
 def square(x: int) -> int:
     """For ``Executor.map``."""
     return x * x
@@ -68,6 +73,7 @@ def read_steps(run_dir: Path) -> list[tuple[int, int, int]]:
 register_kind("test.echo", "tests.jobs._kinds:echo")
 register_kind("test.fail", "tests.jobs._kinds:fail")
 register_kind("test.counter", "tests.jobs._kinds:counter")
+register_kind("test.crash", "tests.jobs._kinds:crash")
 
 
 def probe(ctx: JobContext, params: dict) -> dict:

@@ -104,3 +104,30 @@ def test_map_is_ordered(executor_cls):
     with executor_cls(2) as ex:
         assert ex.map(square, range(23)) == [x * x for x in range(23)]
         assert ex.map(square, []) == []
+
+
+def test_progress_from_job_code_is_strictly_typed(store):
+    from backend.jobs import JobContext
+    from backend.jobs._store import new_worker_id
+
+    job = store.submit("test.echo")
+    w = new_worker_id()
+    store.claim(w, cpu=True, max_cpu_jobs=1)
+    ctx = JobContext(store, job.id, w, 1, job.run_dir)
+    for bad in ("0.5", True, None, 2.0, float("nan")):
+        with pytest.raises(ValueError, match="fraction"):
+            ctx.progress("s", bad)
+    ctx.progress("s", 0)
+    assert store.get(job.id).progress.to_dict() == {"stage": "s", "fraction": 0.0, "message": ""}
+    with pytest.raises(ValueError, match="metric row"):
+        ctx.metric([1, 2])
+
+
+def test_a_crashed_pool_process_fails_its_job_and_the_pool_is_replaced(store):
+    crash = store.submit("test.crash")
+    echo = store.submit("test.echo")
+    with ProcessExecutor(1) as ex:
+        Worker(store, executor=ex, poll_s=0.02).run(until_idle=True)
+    c = store.get(crash.id)
+    assert c.state == "failed" and c.error.startswith("executor: BrokenProcessPool")
+    assert store.get(echo.id).state == "done"
