@@ -131,3 +131,46 @@ def test_a_crashed_pool_process_fails_its_job_and_the_pool_is_replaced(store):
     c = store.get(crash.id)
     assert c.state == "failed" and c.error.startswith("executor: BrokenProcessPool")
     assert store.get(echo.id).state == "done"
+
+
+def test_cpu_cap_holds_across_two_worker_processes(store, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    probe_dir = tmp_path / "active"
+    probe_dir.mkdir()
+    ids = [store.submit("test.probe", {"dir": str(probe_dir), "sleep_s": 0.4}).id for _ in range(8)]
+    barrier = tmp_path / "ready"
+    barrier.mkdir()
+    # Both processes start claiming together (a barrier of files), so that a slow start of one
+    # cannot leave all the jobs to the other.
+    script = (
+        "import os, sys, time; from pathlib import Path; "
+        "from backend.jobs import JobStore, ThreadExecutor, Worker; "
+        "b = Path(sys.argv[2]); (b / str(os.getpid())).touch(); "
+        "[time.sleep(0.01) for _ in iter(lambda: len(list(b.iterdir())) < 2, False)]; "
+        "Worker(JobStore(sys.argv[1]), executor=ThreadExecutor(2), max_cpu_jobs=3, poll_s=0.01)"
+        ".run(until_idle=True)"
+    )
+    root = Path(__file__).resolve().parents[2]
+    argv = [sys.executable, "-c", script, str(store.path), str(barrier)]
+    procs = [subprocess.Popen(argv, cwd=root) for _ in range(2)]
+    assert [p.wait(timeout=60) for p in procs] == [0, 0]
+    jobs = [store.get(i) for i in ids]
+    assert all(j.state == "done" for j in jobs)
+    assert max(j.result["max_active"] for j in jobs) == 3  # 4 slots in all; the store's cap is 3
+    assert len({j.worker for j in jobs}) == 2
+
+
+def test_a_live_worker_renews_its_lease_so_recovery_leaves_its_job_alone(store):
+    job = store.submit("test.counter", {"n": 25, "sleep_s": 0.04})
+    with ThreadExecutor(1) as ex:
+        w = Worker(store, executor=ex, lease_s=0.3, poll_s=0.02).start()
+        moved = []
+        while not store.get(job.id).finished:  # ~1 s, more than three leases
+            moved += store.recover()
+            time.sleep(0.03)
+        w.stop()
+    assert moved == []
+    assert store.get(job.id).attempts == 1 and store.get(job.id).state == "done"
