@@ -28,7 +28,7 @@ metric row are always written."""
 RUN_LOCK_WAIT_S = 60.0
 """How long a run waits for the run directory's lock held by a stale run of the same job
 (a run whose worker was lost stops at its next context call, or within 0.5 s when its
-worker process died: see ``_executors``)."""
+worker process died: see ``_executors``) before it gives the job back to the queue."""
 
 
 class JobContext:
@@ -99,14 +99,12 @@ def run_job(store: JobStore, job_id: str, worker_id: str, attempt: int) -> JobSt
                 fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 break
             except BlockingIOError:
-                if time.monotonic() > deadline:
-                    return store.finish(
-                        job_id,
-                        worker_id,
-                        attempt,
-                        "failed",
-                        error=f"run directory {job.run_dir} stayed locked",
-                    )
+                if time.monotonic() > deadline:  # the stale run lives on: try again later
+                    if store.release(
+                        job_id, worker_id, attempt, "run directory still locked by an earlier run"
+                    ):
+                        return "queued"
+                    return store.finish(job_id, worker_id, attempt, "cancelled")
                 time.sleep(0.05)
         try:
             store.check_run(job_id, worker_id, attempt)

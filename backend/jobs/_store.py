@@ -480,6 +480,20 @@ class JobStore:
                 (STOP_PREEMPT, worker_id),
             ).rowcount
 
+    def release(self, job_id: str, worker_id: str, attempt: int, reason: str) -> bool:
+        """Give a claimed job back to the queue without running it (fenced); True if it was."""
+        now = time.time()
+        with self._write() as c:
+            cur = c.execute(
+                "UPDATE jobs SET state = 'queued', lease_until = NULL, stop = 0 "
+                "WHERE id = ? AND state = 'running' AND worker = ? AND attempts = ? AND stop != ?",
+                (job_id, worker_id, attempt, STOP_CANCEL),
+            )
+            if cur.rowcount == 0:
+                return False
+            self._event(c, job_id, "state", {"state": "queued", "attempt": attempt, "reason": reason}, now)
+            return True
+
     def check_run(self, job_id: str, worker_id: str, attempt: int) -> int:
         """The ``stop`` flag of a run (0 none, 1 cancel, 2 preempt); :class:`LeaseLost` when the
         job is no longer running under this worker and attempt."""

@@ -174,3 +174,25 @@ def test_a_live_worker_renews_its_lease_so_recovery_leaves_its_job_alone(store):
         w.stop()
     assert moved == []
     assert store.get(job.id).attempts == 1 and store.get(job.id).state == "done"
+
+
+def test_a_run_directory_locked_by_a_stale_run_sends_the_job_back_to_the_queue(store, monkeypatch):
+    import fcntl
+
+    import backend.jobs._context as context
+
+    monkeypatch.setattr(context, "RUN_LOCK_WAIT_S", 0.2)
+    job = store.submit("test.echo")
+    job.run_dir.mkdir(parents=True)
+    with (job.run_dir / ".run.lock").open("a") as stale:
+        fcntl.flock(stale, fcntl.LOCK_EX)  # as a stale run of the same job would hold it
+        with ThreadExecutor(1) as ex:
+            w = Worker(store, executor=ex, poll_s=0.02).start()
+            _wait_for(lambda: store.get(job.id).attempts >= 2)
+            w.stop()
+    assert store.get(job.id).state == "queued"
+    reasons = {e.payload.get("reason") for e in store.events(job_id=job.id) if e.type == "state"}
+    assert "run directory still locked by an earlier run" in reasons
+    with ThreadExecutor(1) as ex:  # the lock is free now
+        Worker(store, executor=ex, poll_s=0.02).run(until_idle=True)
+    assert store.get(job.id).state == "done"
