@@ -50,6 +50,10 @@ class LaunchConfig:
     """Genome checkpoint; None uses the shipped one in ``models/``."""
     seed: int = 0
     """Seed of the studio's random genomes and samples."""
+    jobs: str | None = None
+    """The job store; None: :func:`backend.jobs.default_store_path`."""
+    worker: bool = True
+    """Run queued jobs (kit builds, …) in this process; off: ``morpho worker`` runs them."""
 
 
 def check_launch(config: LaunchConfig) -> None:
@@ -87,7 +91,8 @@ class Running:
         return f"http://{_shown(self.config.host)}:{self.config.api_port}"
 
     def stop(self) -> None:
-        """Stop both servers (the API finishes the requests in flight) and the prefetcher."""
+        """Stop both servers (the API finishes the requests in flight), the prefetcher and
+        the in-process worker (a running job goes back to the queue)."""
         self.api_server.should_exit = True
         self.studio.stop()
         self.api_thread.join(timeout=10.0)
@@ -107,7 +112,9 @@ def launch(config: LaunchConfig, *, service: Any = None) -> Running:
     from frontend.studio import Studio, StudioConfig
 
     check_launch(config)
-    service = service or DesignService.default(model_path=config.model)
+    service = service or DesignService.default(
+        model_path=config.model, jobs_path=config.jobs, worker=config.worker
+    )
     app = create_app(service, token=config.token)
     api = uvicorn.Server(
         uvicorn.Config(app, host=config.host, port=config.api_port, log_level="warning", lifespan="off")

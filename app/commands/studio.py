@@ -21,6 +21,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--model", default=None, help="genome checkpoint to load (default: the shipped model in models/)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the studio's random genomes and samples")
+    p.add_argument(
+        "--jobs", default=None, help="job store (default $MORPHO_HOME/jobs.sqlite, else runs/jobs.sqlite)"
+    )
+    p.add_argument(
+        "--no-worker",
+        dest="worker",
+        action="store_false",
+        help="do not run queued jobs in this process (leave them to `morpho worker`)",
+    )
     p.set_defaults(func=_studio)
 
 
@@ -33,6 +42,8 @@ def launch_config(args: argparse.Namespace) -> LaunchConfig:
         token=args.token or os.environ.get(TOKEN_ENV) or None,
         model=args.model,
         seed=args.seed,
+        jobs=args.jobs,
+        worker=args.worker,
     )
 
 

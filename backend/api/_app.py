@@ -24,10 +24,18 @@ from backend.api._docs import mount_docs
 from backend.api._errors import one_line
 from backend.api._guard import TOKEN_HEADER, Guard
 from backend.api._messages import MAX_REQUEST_BYTES, ErrorResponse
-from backend.api.routes import designs, gallery, genomes, health, kits
+from backend.api.routes import designs, gallery, genomes, health, jobs, kits
+from backend.jobs import InvalidJobId, JobConflict, UnknownJob
 from backend.service import DesignService, FabricationUnavailableError, GenomeUnavailableError
 
-ROUTERS: tuple[APIRouter, ...] = (health.router, genomes.router, designs.router, kits.router, gallery.router)
+ROUTERS: tuple[APIRouter, ...] = (
+    health.router,
+    genomes.router,
+    designs.router,
+    kits.router,
+    jobs.router,
+    gallery.router,
+)
 """Every resource's router, mounted in this order (add a new resource's module here)."""
 
 _ERRORS: dict[int | str, dict[str, Any]] = {
@@ -63,6 +71,20 @@ def create_app(
     @app.exception_handler(FabricationUnavailableError)
     async def _unavailable(_: Request, exc: Exception) -> JSONResponse:
         return JSONResponse({"detail": str(exc)}, status_code=503)
+
+    @app.exception_handler(InvalidJobId)
+    async def _bad_id(_: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=422)
+
+    @app.exception_handler(UnknownJob)
+    async def _unknown(request: Request, _: Exception) -> JSONResponse:
+        return JSONResponse(
+            {"detail": f"unknown job id {request.path_params.get('job_id')!r}"}, status_code=404
+        )
+
+    @app.exception_handler(JobConflict)
+    async def _conflict(_: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse({"detail": str(exc)}, status_code=409)
 
     for router in ROUTERS:
         app.include_router(router)

@@ -24,8 +24,12 @@ from pydantic import (
 from backend.compiler import MIN_API_RESOLUTION, STUDIO_RESOLUTION, CompileReport, Reason
 from backend.design import MAX_JSON_BYTES, Design, DesignError
 from backend.genome import LATENT_DIM
+from backend.jobs import Job, JobState, Progress
 from backend.service import unit_genome
 
+KitJobState = Literal[JobState, "rejected"]
+"""A kit job's state: the job's, with ``done`` split into ``done`` (built) and ``rejected``
+(the fabrication stage refused the design; ``reasons`` say why)."""
 MAX_REQUEST_BYTES = 2 * MAX_JSON_BYTES
 """Largest request body the API reads (a design JSON at its cap, with room to spare)."""
 
@@ -154,7 +158,8 @@ class KitJobMsg(_Message):
     """A kit build started with ``POST /api/kits``."""
 
     id: str
-    state: Literal["queued", "running", "done", "rejected", "failed"]
+    """The job's id: ``GET /api/jobs/{id}`` (and its events) show the same build."""
+    state: KitJobState
     stage: str
     """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, ``carve``, ``export``)."""
     fraction: float
@@ -165,6 +170,58 @@ class KitJobMsg(_Message):
     """What went wrong (``failed``)."""
     zip_url: str | None = None
     """Where the kit zip is, once ``done``."""
+
+
+class JobMsg(_Message):
+    """A job of the one job queue (:class:`backend.jobs.Job`, less its server-side paths)."""
+
+    id: str
+    """32 lowercase hex digits."""
+    kind: str
+    """Registered kind, e.g. ``kit.build``."""
+    state: JobState
+    progress: Progress | None
+    """The latest progress report (stage, fraction 0-1, message)."""
+    params: dict[str, Any]
+    result: dict[str, Any] | None
+    """The job's JSON result once ``done``."""
+    error: str | None
+    """One line once ``failed``."""
+    created_at: float
+    """Unix time of submission, s."""
+    started_at: float | None
+    finished_at: float | None
+    attempts: int
+    """Runs started (a job re-queued after its worker died, or retried, counts each)."""
+    cancel_requested: bool
+    """A cancel is pending: the running job stops at its next checkpoint."""
+    events_url: str
+    """Its live events (server-sent events; reconnect with ``Last-Event-ID``)."""
+
+    @classmethod
+    def of(cls, job: Job) -> JobMsg:
+        return cls(
+            id=job.id,
+            kind=job.kind,
+            state=job.state,
+            progress=job.progress,
+            params=job.params,
+            result=job.result,
+            error=job.error,
+            created_at=job.created_at,
+            started_at=job.started_at,
+            finished_at=job.finished_at,
+            attempts=job.attempts,
+            cancel_requested=job.cancel_requested,
+            events_url=f"/api/jobs/{job.id}/events",
+        )
+
+
+class JobListResponse(_Message):
+    jobs: list[JobMsg]
+    """Newest first."""
+    counts: dict[str, int]
+    """Jobs per state in the whole store."""
 
 
 class StageStatus(_Message):

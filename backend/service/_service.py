@@ -12,10 +12,8 @@ API's messages, the studio's text field); the engine trusts a :class:`Genome`.
 from __future__ import annotations
 
 import threading
-import uuid
-from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,7 +24,9 @@ from backend.genome import LATENT_DIM, check_genome
 from backend.genome import random_genome as _random_genome
 from backend.genome import slerp as _slerp
 from backend.genome import slerp4 as _slerp4
+from backend.jobs import Job, JobStore, ThreadExecutor, Worker, check_job_id, default_store_path
 from backend.service._gallery import GalleryItem, load_gallery
+from backend.service._kits import KIT_BUILD, job_zip_path, set_kit_source
 from backend.service._lru import LRU
 from backend.service._prefetch import Prefetcher
 from backend.service._stages import (
@@ -85,8 +85,9 @@ class ServiceConfig:
     """Full compiles kept (each holds 128³ channels and labels, about 20 MB)."""
     kit_cache_size: int = 8
     """Kits kept in memory (each holds its meshes and zip bytes)."""
-    max_kit_jobs: int = 64
-    """Kit jobs remembered by the API (the oldest are forgotten first)."""
+    max_cpu_jobs: int = 1
+    """CPU jobs (kit builds, training, evolution) running at once in the whole job store,
+    whichever process runs them: one, on a 2-core machine that also serves the studio."""
     prefetch: bool = True
     """Decode the positions the sliders can reach in the background (off: every slider
     step decodes on demand; the benchmark's cold rows)."""
@@ -111,6 +112,7 @@ class DesignService:
         genome_detail: str = "No genome model was given; genome tools are off.",
         build_kit: KitBuilder | None = None,
         fabrication_detail: str = "No kit builder was given; kits are off.",
+        jobs: JobStore | None = None,
     ) -> None:
         self.config = config or ServiceConfig()
         self.genome = genome
@@ -123,9 +125,10 @@ class DesignService:
         self._decoded: LRU[tuple[bytes, bool], Design] = LRU(self.config.cache_size)
         self._encoded: LRU[Design, Genome] = LRU(self.config.cache_size)
         self._kits: LRU[Design, Kit] = LRU(self.config.kit_cache_size)
-        self._jobs: OrderedDict[str, KitJob] = OrderedDict()
-        self._jobs_lock = threading.Lock()
-        self._job_pool: ThreadPoolExecutor | None = None
+        self.jobs = jobs
+        """The job store kit builds go through (None: kit jobs are off)."""
+        self._worker: Worker | None = None
+        self._worker_executor: ThreadExecutor | None = None
         self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
         self._prefetch = Prefetcher(
             self._decode_batch,
@@ -134,8 +137,17 @@ class DesignService:
         )
 
     @classmethod
-    def default(cls, *, model_path: str | None = None, config: ServiceConfig | None = None) -> DesignService:
-        """The service as ``morpho studio`` runs it: shipped genome model and kit builder."""
+    def default(
+        cls,
+        *,
+        model_path: str | None = None,
+        config: ServiceConfig | None = None,
+        jobs_path: str | Path | None = None,
+        worker: bool = True,
+    ) -> DesignService:
+        """The service as ``morpho studio`` runs it: shipped genome model and kit builder,
+        the job store at ``jobs_path`` (default :func:`backend.jobs.default_store_path`) and,
+        with ``worker``, an in-process worker for its jobs."""
         config = config or ServiceConfig()
         genome, gdetail = load_genome_model(model_path)
         if genome is not None:
@@ -143,7 +155,18 @@ class DesignService:
 
             torch.set_num_threads(config.torch_threads)
         kit, kdetail = load_build_kit()
-        return cls(config, genome=genome, genome_detail=gdetail, build_kit=kit, fabrication_detail=kdetail)
+        store = JobStore(jobs_path or default_store_path())
+        service = cls(
+            config,
+            genome=genome,
+            genome_detail=gdetail,
+            build_kit=kit,
+            fabrication_detail=kdetail,
+            jobs=store,
+        )
+        if worker:
+            service.start_worker()
+        return service
 
     # ----- designs -------------------------------------------------------------------------
     def compile(self, design: Design) -> CompiledDesign:
@@ -218,10 +241,10 @@ class DesignService:
         self._prefetch.cancel(owner)
 
     def close(self) -> None:
-        """Stop the background prefetcher (call before exiting)."""
+        """Stop the background prefetcher and the in-process worker (call before exiting; a
+        running job goes back to the queue and resumes under the next worker)."""
         self._prefetch.close()
-        if self._job_pool is not None:
-            self._job_pool.shutdown(wait=True, cancel_futures=True)
+        self.stop_worker()
 
     def prefetch_idle(self, timeout_s: float | None = None) -> bool:
         """Block until the prefetcher has nothing left to do; False on timeout."""
@@ -277,49 +300,46 @@ class DesignService:
         """The kit of ``design`` if one was built already (never builds)."""
         return self._kits.peek(design)
 
-    def start_kit_job(self, design: Design) -> KitJob:
-        """Queue a kit build (one at a time, in a background thread) and return its job."""
+    # ----- jobs ----------------------------------------------------------------------------
+    def _require_jobs(self) -> JobStore:
+        if self.jobs is None:
+            raise FabricationUnavailableError("No job store was given; kit jobs are off.")
+        return self.jobs
+
+    def start_worker(self) -> Worker:
+        """Run the store's jobs in this process (threads; CPU jobs capped store-wide at
+        :attr:`ServiceConfig.max_cpu_jobs`). Kit builds it runs land in :meth:`kit`'s cache."""
+        store = self._require_jobs()
+        if self._worker is None:
+            set_kit_source(self.kit)
+            # Threads, not processes: a kit built here is the studio's to show without a rebuild.
+            executor = ThreadExecutor(max_workers=max(1, self.config.max_cpu_jobs))
+            self._worker_executor = executor
+            self._worker = Worker(store, executor=executor, max_cpu_jobs=self.config.max_cpu_jobs).start()
+        return self._worker
+
+    def stop_worker(self) -> None:
+        """Stop the in-process worker, if one runs."""
+        if self._worker is not None:
+            self._worker.stop()
+            if self._worker_executor is not None:
+                self._worker_executor.shutdown()
+            self._worker, self._worker_executor = None, None
+            set_kit_source(None)
+
+    def submit_kit_job(self, design: Design) -> Job:
+        """Queue the kit build of ``design`` (a ``kit.build`` job) and return it; follow it
+        with :meth:`job`, and once ``done`` its kit is :meth:`cached_kit` (built in this
+        process) and its zip :meth:`kit_job_zip`."""
         if self.build_kit_fn is None:
             raise FabricationUnavailableError(self.fabrication_detail)
-        job = KitJob(id=uuid.uuid4().hex, design=design)
-        with self._jobs_lock:
-            if self._job_pool is None:
-                self._job_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="kit-job")
-            self._jobs[job.id] = job
-            while len(self._jobs) > self.config.max_kit_jobs:
-                self._jobs.popitem(last=False)
-            pool = self._job_pool
-        pool.submit(self._run_kit_job, job)
-        return job
+        return self._require_jobs().submit(KIT_BUILD, {"design": design.to_dict()}, cpu=True)
 
-    def kit_job(self, job_id: str) -> KitJob | None:
-        """The job with this id, or None (unknown, or dropped as one of the oldest)."""
-        with self._jobs_lock:
-            return self._jobs.get(job_id)
+    def job(self, job_id: str) -> Job:
+        """The job with this id (``InvalidJobId`` for a malformed id, ``UnknownJob``)."""
+        return self._require_jobs().get(check_job_id(job_id))
 
-    def _run_kit_job(self, job: KitJob) -> None:
-        def progress(stage: str, fraction: float) -> None:
-            job.stage, job.fraction = stage, fraction
-
-        job.state = "running"
-        try:
-            job.kit = self.kit(job.design, progress=progress)
-            job.state = "rejected" if job.kit.rejected else "done"
-        except Exception as exc:  # reported through the job, not lost in a thread
-            job.error, job.state = f"{type(exc).__name__}: {exc}", "failed"
-
-
-@dataclass
-class KitJob:
-    """A kit build started through the API; polled for progress, then downloaded."""
-
-    id: str
-    design: Design
-    state: str = "queued"
-    """``queued``, ``running``, ``done`` (the kit is built), ``rejected`` or ``failed``."""
-    stage: str = ""
-    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, …)."""
-    fraction: float = 0.0
-    """Progress of that stage, 0-1."""
-    kit: Kit | None = field(default=None)
-    error: str = ""
+    def kit_job_zip(self, job: Job) -> bytes | None:
+        """The zip of a finished, accepted kit job (None otherwise)."""
+        path = job_zip_path(job)
+        return path.read_bytes() if path is not None and path.is_file() else None

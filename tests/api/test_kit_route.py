@@ -10,6 +10,7 @@ from fastapi.testclient import TestClient
 
 from app.cli import main
 from backend.api import create_app
+from backend.jobs import JobStore
 from backend.service import DesignService, ServiceConfig, load_build_kit, load_gallery
 from tests.factories import design, segment
 
@@ -19,6 +20,17 @@ def kit_client():
     build_kit, detail = load_build_kit()
     assert build_kit is not None, detail
     return TestClient(create_app(DesignService(ServiceConfig(resolution=64), build_kit=build_kit)))
+
+
+@pytest.fixture
+def kit_job_service(tmp_path):
+    """A fresh engine (nothing cached, so a job really builds) with a job store and its worker."""
+    service = DesignService(
+        ServiceConfig(resolution=64), build_kit=load_build_kit()[0], jobs=JobStore(tmp_path / "j.sqlite")
+    )
+    service.start_worker()
+    yield service
+    service.close()
 
 
 def test_kit_zip_is_byte_identical_to_the_cli(kit_client, tmp_path):
@@ -66,11 +78,8 @@ def _poll(client, job_id: str, *, timeout_s: float = 240.0) -> dict:
     raise AssertionError(f"kit job {job_id} did not finish: {seen[-3:]}")
 
 
-def test_kit_jobs_report_progress_and_give_the_same_zip():
-    # A fresh service: nothing cached, so the job really builds.
-    kit_client = TestClient(
-        create_app(DesignService(ServiceConfig(resolution=64), build_kit=load_build_kit()[0]))
-    )
+def test_kit_jobs_report_progress_and_give_the_same_zip(kit_job_service):
+    kit_client = TestClient(create_app(kit_job_service))
     g = next(g for g in load_gallery() if g.id == "a1-0")
     other = design([[segment(width_m=0.01, depth_m=0.01)]])  # rejected by the fit check
     r = kit_client.post("/api/kits", json={"design": g.design.to_dict()})
@@ -98,8 +107,12 @@ def test_kit_jobs_report_progress_and_give_the_same_zip():
     assert r.status_code == 422 and r.json()["detail"].startswith("the design cannot be built: ")
 
 
-def test_unknown_kit_job_ids_are_404(kit_client):
-    for path in ("/api/kits/0123abcd", "/api/kits/0123abcd/zip", "/api/kits/..%2F..%2Fetc"):
+def test_unknown_and_malformed_kit_job_ids(kit_job_service):
+    kit_client = TestClient(create_app(kit_job_service))
+    unknown = "0123abcd" * 4
+    for path in (f"/api/kits/{unknown}", f"/api/kits/{unknown}/zip"):
         r = kit_client.get(path)
-        assert r.status_code == 404, path
-    assert kit_client.get("/api/kits/0123abcd").json()["detail"] == "unknown kit job id '0123abcd'"
+        assert r.status_code == 404 and r.json()["detail"] == f"unknown job id '{unknown}'", path
+    r = kit_client.get("/api/kits/0123abcd")
+    assert r.status_code == 422 and r.json()["detail"].startswith("malformed job id")
+    assert kit_client.get("/api/kits/..%2F..%2Fetc").status_code == 404  # no such route once decoded

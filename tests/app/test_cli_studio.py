@@ -49,6 +49,16 @@ def test_the_token_falls_back_to_the_environment(monkeypatch):
     assert launch_config(args).token == "flag"
 
 
+def test_the_studio_runs_a_worker_unless_told_not_to():
+    from app.cli import build_parser
+    from app.commands.studio import launch_config
+
+    cfg = launch_config(build_parser().parse_args(["studio"]))
+    assert (cfg.worker, cfg.jobs) == (True, None)
+    cfg = launch_config(build_parser().parse_args(["studio", "--no-worker", "--jobs", "x/jobs.sqlite"]))
+    assert (cfg.worker, cfg.jobs) == (False, "x/jobs.sqlite")
+
+
 def test_a_token_allows_an_exposed_host():
     check_launch(LaunchConfig(host="0.0.0.0", token="s3cret"))
     with pytest.raises(LaunchError, match="--token"):

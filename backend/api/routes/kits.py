@@ -1,4 +1,5 @@
-"""``/api/kits``: kit builds in the background, polled, then downloaded."""
+"""``/api/kits``: kit builds as jobs of the job queue (kind ``kit.build``), polled, then
+downloaded. ``GET /api/jobs/{id}`` and its events show the same build."""
 
 from __future__ import annotations
 
@@ -8,44 +9,36 @@ from fastapi.responses import Response
 from backend.api._deps import ServiceDep
 from backend.api._messages import KitJobMsg, KitRequest
 from backend.api.routes.designs import rejected, zip_response
-from backend.compiler import Reason
-from backend.service import DesignService, KitJob
+from backend.jobs import Job
+from backend.service import KIT_BUILD, DesignService, job_reasons, job_rejected
 
 router = APIRouter(prefix="/api/kits", tags=["kits"])
 
 
-def _reason(r: object) -> Reason:
-    # Until fabrication's reasons are compiler Reasons (FAB, /tmp/coord/kit.md): its joint is a part name.
-    if isinstance(r, Reason):
-        return r
-    joint = str(getattr(r, "joint", ""))
-    return Reason(str(getattr(r, "code", "")), str(getattr(r, "message", "")), (joint,) if joint else ())
-
-
-def _msg(job: KitJob) -> KitJobMsg:
-    reasons = [_reason(r) for r in job.kit.reasons] if job.state == "rejected" and job.kit is not None else []
+def _msg(job: Job) -> KitJobMsg:
+    is_rejected = job_rejected(job)
     return KitJobMsg(
         id=job.id,
-        state=job.state,
-        stage=job.stage,
-        fraction=job.fraction,
-        reasons=reasons,
-        error=job.error,
-        zip_url=f"/api/kits/{job.id}/zip" if job.state == "done" else None,
+        state="rejected" if is_rejected else job.state,
+        stage=job.progress.stage if job.progress else "",
+        fraction=job.progress.fraction if job.progress else 0.0,
+        reasons=list(job_reasons(job)) if is_rejected else [],
+        error=job.error or "",
+        zip_url=f"/api/kits/{job.id}/zip" if job.state == "done" and not is_rejected else None,
     )
 
 
-def _job(service: DesignService, job_id: str) -> KitJob:
-    job = service.kit_job(job_id)
-    if job is None:
-        raise HTTPException(404, f"unknown kit job id {job_id!r}")
+def _job(service: DesignService, job_id: str) -> Job:
+    job = service.job(job_id)
+    if job.kind != KIT_BUILD:
+        raise HTTPException(404, f"job {job.id} is a {job.kind} job, not a kit build")
     return job
 
 
 @router.post("", response_model=KitJobMsg, status_code=202)
 def start_kit(req: KitRequest, service: ServiceDep) -> KitJobMsg:
-    """Start a kit build in the background; poll ``GET /api/kits/{id}`` for progress."""
-    return _msg(service.start_kit_job(req.design))
+    """Queue a kit build; poll ``GET /api/kits/{id}`` (or follow ``/api/jobs/{id}/events``)."""
+    return _msg(service.submit_kit_job(req.design))
 
 
 @router.get("/{job_id}", response_model=KitJobMsg)
@@ -60,12 +53,19 @@ def kit_status(job_id: str, service: ServiceDep) -> KitJobMsg:
     responses={200: {"content": {"application/zip": {}}, "description": "the kit zip"}, 409: {}},
 )
 def kit_job_zip(job_id: str, service: ServiceDep) -> Response:
-    """The finished kit's zip (409 while it builds, 422 if the design was rejected)."""
+    """The finished kit's zip (409 while it builds or once cancelled, 422 if the design
+    was rejected or the build failed)."""
     job = _job(service, job_id)
     if job.state in ("queued", "running"):
-        raise HTTPException(409, f"kit job {job_id} is {job.state} ({job.stage or 'waiting'})")
-    if job.state == "failed" or job.kit is None:
-        raise HTTPException(422, f"kit job {job_id} failed: {job.error}")
-    if job.state == "rejected":
-        raise rejected(job.kit.reasons)
-    return zip_response(job.kit.to_zip_bytes())
+        stage = job.progress.stage if job.progress else "waiting"
+        raise HTTPException(409, f"kit job {job.id} is {job.state} ({stage})")
+    if job.state == "cancelled":
+        raise HTTPException(409, f"kit job {job.id} was cancelled")
+    if job.state == "failed":
+        raise HTTPException(422, f"kit job {job.id} failed: {job.error}")
+    if job_rejected(job):
+        raise rejected(job_reasons(job))
+    data = service.kit_job_zip(job)
+    if data is None:
+        raise HTTPException(404, f"kit job {job.id} is done but its zip is gone from {job.run_dir}")
+    return zip_response(data)
