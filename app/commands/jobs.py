@@ -52,6 +52,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=1,
         help="CPU jobs running at once in the whole store (default 1)",
     )
+    w.add_argument(
+        "--ray-address",
+        default=None,
+        help="with --executor ray: join this Ray cluster (default: start a local Ray)",
+    )
     w.add_argument("--until-idle", action="store_true", help="exit when no job is queued or running here")
     w.add_argument("--quiet", action="store_true", help="no line per job on stderr")
     w.set_defaults(func=_worker)
@@ -169,11 +174,20 @@ def _retry(args: argparse.Namespace) -> int:
 def _worker(args: argparse.Namespace) -> int:
     from backend.jobs import Worker, make_executor
 
+    if args.ray_address is not None and args.executor != "ray":
+        raise CliError("--ray-address needs --executor ray")
     store = _open(args.store, must_exist=False)
     try:
-        executor = make_executor(args.executor, max_workers=args.max_cpu_jobs)
+        if args.ray_address is not None:
+            from backend.jobs import RayExecutor
+
+            executor = RayExecutor(address=args.ray_address)
+        else:
+            executor = make_executor(args.executor, max_workers=args.max_cpu_jobs)
     except ImportError as exc:
         raise CliError(str(exc)) from None
+    except ConnectionError as exc:
+        raise CliError(f"cannot reach the Ray cluster at {args.ray_address}: {exc}") from None
 
     def say(line: str) -> None:
         if not args.quiet:

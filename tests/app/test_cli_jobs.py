@@ -91,6 +91,9 @@ def test_missing_or_broken_store_files(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["worker", "--max-cpu-jobs", "0", "--store", str(junk)])
     assert info.value.code == 2
+    assert main(["worker", "--executor", "thread", "--ray-address", "auto", "--store", str(missing)]) == 2
+    assert "--ray-address needs --executor ray" in capsys.readouterr().err
+    assert not missing.exists()
 
 
 def test_sigterm_stops_the_worker_cleanly_and_the_job_waits_to_resume(store):
