@@ -254,3 +254,23 @@ def test_fifty_jobs_from_eight_threads_all_end_done_once(store):
     for j in jobs:
         states = [e.payload["state"] for e in store.events(job_id=j.id) if e.type == "state"]
         assert states == ["queued", "running", "done"]
+
+
+def test_wait_returns_the_finished_job_or_times_out(store):
+    job = store.submit("test.echo", {"w": 1})
+    with pytest.raises(TimeoutError, match="still queued after 0.1 s"):
+        store.wait(job.id, timeout_s=0.1)
+    with ThreadExecutor(1) as ex:
+        w = Worker(store, executor=ex, poll_s=0.02).start()
+        done = store.wait(job.id, timeout_s=10)
+        w.stop()
+    assert done.state == "done" and done.result["params"] == {"w": 1}
+
+
+def test_the_store_pickles_as_its_paths(store):
+    import pickle
+
+    job = store.submit("test.echo")
+    copy = pickle.loads(pickle.dumps(store))
+    assert copy.path == store.path and copy.run_root == store.run_root
+    assert copy.get(job.id) == job
