@@ -8,6 +8,7 @@ on concurrent CPU jobs is counted in the store over all of them.
 
 from __future__ import annotations
 
+import sqlite3
 import threading
 import time
 from collections.abc import Callable
@@ -21,6 +22,9 @@ from backend.jobs._types import JobState
 
 DEFAULT_POLL_S = 0.1
 """How often an idle worker looks for queued jobs (one indexed SELECT in a transaction)."""
+STORE_RETRY_S = 1.0
+"""Pause after an error of the store itself before the worker tries again (it keeps running:
+a studio's in-process worker must not die of one locked moment)."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +77,7 @@ class Worker:
         self.executor, self.light_executor = executor, light_executor
         self._inflight: dict[Future[JobState | None], _Run] = {}
         self._stop = threading.Event()
+        self._stop_timeout_s = 30.0
         self._thread: threading.Thread | None = None
         self.recovered: list[str] = []
         """Ids this worker re-queued (or cancelled) at start-up because their worker was gone."""
@@ -89,18 +94,23 @@ class Worker:
             self._say(f"recovered {jid}: its worker was gone; it resumes from its run directory")
         last_renew = last_recover = time.monotonic()
         while not self._stop.is_set():
-            self._reap()
-            claimed = self._claim()
-            now = time.monotonic()
-            if now - last_renew > self.lease_s / 3:
-                self.store.renew(self.id, self.lease_s)
-                last_renew = now
-            if now - last_recover > self.lease_s / 2:
-                for jid in self.store.recover():
-                    self._say(f"recovered {jid}: its worker was gone")
-                last_recover = now
-            if until_idle and not claimed and not self._inflight and not self._queued():
-                break
+            try:
+                self._reap()
+                claimed = self._claim()
+                now = time.monotonic()
+                if now - last_renew > self.lease_s / 3:
+                    self.store.renew(self.id, self.lease_s)
+                    last_renew = now
+                if now - last_recover > self.lease_s / 2:
+                    for jid in self.store.recover():
+                        self._say(f"recovered {jid}: its worker was gone")
+                    last_recover = now
+                if until_idle and not claimed and not self._inflight and not self._queued():
+                    break
+            except sqlite3.OperationalError as exc:  # a store locked past its busy timeout, a full disk
+                self._say(f"job store error: {exc}; trying again in {STORE_RETRY_S:g} s")
+                self._stop.wait(STORE_RETRY_S)
+                continue
             if self._inflight and not claimed:
                 wait(list(self._inflight), timeout=self.poll_s, return_when=FIRST_COMPLETED)
             elif not claimed:
@@ -132,7 +142,7 @@ class Worker:
     def _drain(self) -> None:
         if self._inflight:
             self.store.request_preempt(self.id)
-            deadline = time.monotonic() + getattr(self, "_stop_timeout_s", 30.0)
+            deadline = time.monotonic() + self._stop_timeout_s
             while self._inflight and time.monotonic() < deadline:
                 self.store.renew(self.id, self.lease_s)
                 wait(list(self._inflight), timeout=min(self.lease_s / 3, 1.0), return_when=FIRST_COMPLETED)

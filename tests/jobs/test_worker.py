@@ -196,3 +196,26 @@ def test_a_run_directory_locked_by_a_stale_run_sends_the_job_back_to_the_queue(s
     with ThreadExecutor(1) as ex:  # the lock is free now
         Worker(store, executor=ex, poll_s=0.02).run(until_idle=True)
     assert store.get(job.id).state == "done"
+
+
+def test_a_store_error_does_not_kill_the_worker(store, monkeypatch):
+    import sqlite3
+
+    import backend.jobs._worker as worker_mod
+
+    monkeypatch.setattr(worker_mod, "STORE_RETRY_S", 0.01)
+    real_claim, calls = store.claim, []
+
+    def flaky_claim(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise sqlite3.OperationalError("database is locked")
+        return real_claim(*args, **kwargs)
+
+    monkeypatch.setattr(store, "claim", flaky_claim)
+    job = store.submit("test.echo")
+    lines: list[str] = []
+    with ThreadExecutor(1) as ex:
+        Worker(store, executor=ex, poll_s=0.02, log=lines.append).run(until_idle=True)
+    assert store.get(job.id).state == "done"
+    assert lines[0] == "job store error: database is locked; trying again in 0.01 s"
