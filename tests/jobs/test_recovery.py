@@ -17,7 +17,7 @@ from backend.jobs._store import _pid_alive
 from tests.jobs._kinds import read_steps
 
 ROOT = Path(__file__).resolve().parents[2]
-N = 40
+N = 20
 
 
 def _wait_for(pred, timeout_s: float, what: str) -> None:

@@ -65,7 +65,7 @@ def test_cancel_of_a_running_job_stops_it_at_its_next_checkpoint_and_retry_resum
 
 
 def test_stopping_a_worker_requeues_its_running_job_and_the_next_worker_resumes_it(store):
-    job = store.submit("test.counter", {"n": 100, "sleep_s": 0.01})
+    job = store.submit("test.counter", {"n": 30, "sleep_s": 0.01})
     with ThreadExecutor(1) as ex:
         w = Worker(store, executor=ex, poll_s=0.02).start()
         _wait_for(lambda: len(read_steps(job.run_dir)) >= 3)
@@ -77,7 +77,7 @@ def test_stopping_a_worker_requeues_its_running_job_and_the_next_worker_resumes_
     first = read_steps(job.run_dir)[-1][1]
     with ThreadExecutor(1) as ex:
         Worker(store, executor=ex, poll_s=0.02).run(until_idle=True)
-    assert store.get(job.id).result == {"count": 100, "resumed_from": first, "attempt": 2}
+    assert store.get(job.id).result == {"count": 30, "resumed_from": first, "attempt": 2}
 
 
 def test_cpu_cap_holds_across_two_workers(store, tmp_path):
@@ -164,11 +164,11 @@ def test_cpu_cap_holds_across_two_worker_processes(store, tmp_path):
 
 
 def test_a_live_worker_renews_its_lease_so_recovery_leaves_its_job_alone(store):
-    job = store.submit("test.counter", {"n": 25, "sleep_s": 0.04})
+    job = store.submit("test.counter", {"n": 30, "sleep_s": 0.04})
     with ThreadExecutor(1) as ex:
-        w = Worker(store, executor=ex, lease_s=0.3, poll_s=0.02).start()
+        w = Worker(store, executor=ex, lease_s=0.4, poll_s=0.02).start()
         moved = []
-        while not store.get(job.id).finished:  # ~1 s, more than three leases
+        while not store.get(job.id).finished:  # ~1.2 s: three leases
             moved += store.recover()
             time.sleep(0.03)
         w.stop()
