@@ -9,7 +9,8 @@ A run directory holds:
 
 One generation, and where a kill -9 can land:
 
-1. restore the global RNG, ``ask`` → checkpoint with the asked vectors (``pending``);
+1. restore the global RNG, ``ask`` → checkpoint with the asked vectors (``pending``) and
+   the searcher from before the ask;
 2. decode the vectors (deterministic: greedy decoding), serve cached designs, evaluate the
    rest on the executor in chunks; each evaluation is committed as soon as it is back;
 3. restore the RNG, ``tell`` → write the generation's stats → checkpoint (next generation).
@@ -76,11 +77,14 @@ class RunState:
 
     generation: int
     """The generation being worked on (= generations finished)."""
-    searcher: Any
+    searcher: bytes
+    """The pickled searcher: as it was *before* asking ``pending`` when that is set (see
+    :meth:`EvolutionRun.run` for why), else after the last tell."""
     rng: tuple
-    """numpy's global RNG state (``np.random.get_state()``) to restore before ask/tell."""
+    """numpy's global RNG state (``np.random.get_state()``) that goes with ``searcher``."""
     pending: np.ndarray | None = None
-    """(P, D) vectors asked for ``generation`` but not yet told."""
+    """(P, D) vectors asked for ``generation`` but not yet told (re-asked on resume and
+    checked bit for bit)."""
     best_so_far: float | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -250,11 +254,11 @@ class EvolutionRun:
             bounds = (0.0, 1.0) if cfg.method == "raw-cma" else None
             searcher = CMASearcher(x0, sigma0, popsize=cfg.population, seed=cfg.seed, bounds=bounds)
             meta["sigma0"] = sigma0
-        return RunState(generation=0, searcher=searcher, rng=np.random.get_state(), meta=meta)
+        return RunState(generation=0, searcher=_pickle(searcher), rng=np.random.get_state(), meta=meta)
 
     # ----- decoding -------------------------------------------------------------------
     def _designs(
-        self, st: RunState, X: np.ndarray
+        self, searcher: Any, X: np.ndarray
     ) -> tuple[list[Design | None], list[np.ndarray | None], list[str | None]]:
         """(designs, genomes, decode errors) of a generation's vectors."""
         cfg = self.config
@@ -262,7 +266,7 @@ class EvolutionRun:
         if cfg.method == "raw-cma":
             return [vector_to_design(x) for x in X], [None] * n, [None] * n
         if cfg.method == "random-sampler":
-            return list(st.searcher.designs(X)), [None] * n, [None] * n
+            return list(searcher.designs(X)), [None] * n, [None] * n
         from backend.genome import project_to_sphere
 
         Z = project_to_sphere(X) if self._sphere() else np.asarray(X, dtype=np.float64)
@@ -304,39 +308,55 @@ class EvolutionRun:
         if st is None:
             st = self._new_state()
             self._save_state(st)
+        searcher = pickle.loads(st.searcher)
         while st.generation < cfg.generations:
             if should_stop():
                 return "stopped"
             t0 = time.perf_counter()
             g = st.generation
+            # pycma files the solutions it hands out under hash() of their bytes, which
+            # Python salts per process: a searcher pickled after ask and told in another
+            # process takes its own samples for injected ones and updates differently. So
+            # the checkpoint keeps the searcher from before the ask, and a resume asks again
+            # (same state, same RNG: the same vectors, checked bit for bit).
+            np.random.set_state(st.rng)
             if st.pending is None:
-                np.random.set_state(st.rng)
-                st.pending = st.searcher.ask()
-                st.rng = np.random.get_state()
+                before = _pickle(searcher)
+                X = searcher.ask()
+                st.searcher, st.pending = before, X
                 self._save_state(st)
-            X = st.pending
-            if not self._evaluate_generation(st, X, obj, executor, should_stop, on_evaluation, progress):
+            else:
+                X = searcher.ask()
+                if not np.array_equal(X, st.pending):
+                    raise RuntimeError(
+                        f"{self.dir}: resumed generation {g} asked other vectors than the checkpoint"
+                    )
+            rng_asked = np.random.get_state()
+            if not self._evaluate_generation(
+                g, searcher, X, obj, executor, should_stop, on_evaluation, progress
+            ):
                 return "stopped"
             evals = [e for _, e in sorted(self.store.generation(g).items())]
             f = np.array([e.fitness for e in evals], dtype=np.float64)
-            np.random.set_state(st.rng)
-            st.searcher.tell(X, f)
-            st.rng = np.random.get_state()
-            sigma = getattr(st.searcher, "sigma", None)
+            np.random.set_state(rng_asked)  # evaluations in this process may have drawn from it
+            searcher.tell(X, f)
+            sigma = getattr(searcher, "sigma", None)
             stats = summarise(g, evals, st.best_so_far, sigma, time.perf_counter() - t0)
             self.store.add_generation(stats)
             st.best_so_far = stats.best_so_far
             st.generation, st.pending = g + 1, None
+            st.searcher, st.rng = _pickle(searcher), np.random.get_state()
             self._save_state(st)
             if on_generation:
                 on_generation(stats)
         return "finished"
 
-    def _evaluate_generation(self, st, X, obj, executor, should_stop, on_evaluation, progress) -> bool:
-        """Store an evaluation for every vector of generation ``st.generation``; False if
-        stopped first."""
-        cfg, g = self.config, st.generation
-        designs, genomes, errors = self._designs(st, X)
+    def _evaluate_generation(
+        self, g, searcher, X, obj, executor, should_stop, on_evaluation, progress
+    ) -> bool:
+        """Store an evaluation for every vector of generation ``g``; False if stopped first."""
+        cfg = self.config
+        designs, genomes, errors = self._designs(searcher, X)
         hashes = [None if d is None else design_hash(d.to_json()) for d in designs]
         done = self.store.generation(g)
         first: dict[str, int] = {}  # design hash -> the index that evaluates it
@@ -462,6 +482,10 @@ class EvolutionRun:
             error=error,
             details=out.details,
         )
+
+
+def _pickle(obj: Any) -> bytes:
+    return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _failed(message: str) -> dict[str, Any]:

@@ -1,0 +1,117 @@
+"""kill -9 of a run at random points, then ``morpho runs resume``: the finished run equals an
+uninterrupted one, evaluation for evaluation (none lost, none counted twice)."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from backend.evolution import EvolutionRun, RunConfig
+from backend.jobs import ThreadExecutor
+
+ARGS = [
+    "evolve",
+    "--objective",
+    "reach/screen",
+    "--method",
+    "raw-cma",
+    "--generations",
+    "3",
+    "--population",
+    "4",
+    "--seed",
+    "5",
+]
+CONFIG = RunConfig(objective="reach/screen", method="raw-cma", generations=3, population=4, seed=5)
+
+
+def _morpho(*args: str, env: dict | None = None) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "app.cli", *args],
+        env={**os.environ, **(env or {})},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _keys(run_dir: Path) -> list[tuple]:
+    run = EvolutionRun.open(run_dir)
+    try:
+        return [e.result_key() for e in run.store.iter_all()]
+    finally:
+        run.close()
+
+
+def _stored(run_dir: Path) -> int:
+    try:
+        with sqlite3.connect(run_dir / "evaluations.sqlite", timeout=5) as db:
+            return int(db.execute("SELECT COUNT(*) FROM evaluations").fetchone()[0])
+    except sqlite3.OperationalError:  # not created yet
+        return 0
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> list[tuple]:
+    d = tmp_path_factory.mktemp("ref") / "run"
+    run = EvolutionRun.create(d, CONFIG)
+    assert run.run(ThreadExecutor(2)) == "finished"
+    run.close()
+    keys = _keys(d)
+    assert len(keys) == 12
+    return keys
+
+
+def _resume(run_dir: Path, store: Path) -> None:
+    p = _morpho("runs", "resume", str(run_dir), "--quiet")
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert "done: 3 generations, 12 evaluations" in out
+
+
+def test_kill_during_checkpoint_write_then_resume(tmp_path, reference) -> None:
+    store, run_dir = tmp_path / "jobs.sqlite", tmp_path / "run"
+    # The 3rd checkpoint is generation 0's tell: SIGKILL with half the file written.
+    p = _morpho(
+        *ARGS,
+        "--executor",
+        "local",
+        "--out",
+        str(run_dir),
+        "--store",
+        str(store),
+        "--quiet",
+        env={"MORPHO_EVO_KILL_AT": "checkpoint:3"},
+    )
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == -signal.SIGKILL, err
+    assert (run_dir / "state.pkl.tmp").exists()  # the torn write, left beside the last good checkpoint
+    assert _stored(run_dir) == 4
+    _resume(run_dir, store)
+    assert _keys(run_dir) == reference
+
+
+def test_kill_at_random_points_then_resume(tmp_path, reference) -> None:
+    store, run_dir = tmp_path / "jobs.sqlite", tmp_path / "run"
+    rng = random.Random(os.getpid())
+    first = True
+    for target in sorted(rng.sample(range(1, 12), 2)):  # two kills, mid-generation or between
+        args = [*ARGS, "--executor", "thread", "--out", str(run_dir), "--store", str(store), "--quiet"]
+        p = _morpho(*args) if first else _morpho("runs", "resume", str(run_dir), "--quiet")
+        first = False
+        deadline = time.monotonic() + 120
+        while _stored(run_dir) < target and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        p.send_signal(signal.SIGKILL)
+        p.communicate(timeout=30)
+        assert _stored(run_dir) >= target
+    _resume(run_dir, store)
+    assert _keys(run_dir) == reference
