@@ -70,6 +70,7 @@ def store_overhead(d: Path, n: int) -> list[tuple[str, float, str]]:
     submit_ms = _ms(time.perf_counter() - t, n)
     w = new_worker_id()
     job = store.claim(w, cpu=True, max_cpu_jobs=1)
+    assert job is not None
     t = time.perf_counter()
     for i in range(n):
         store.emit(job.id, w, 1, "metric", {"step": i, "loss": 0.5})
@@ -78,6 +79,7 @@ def store_overhead(d: Path, n: int) -> list[tuple[str, float, str]]:
     t = time.perf_counter()
     for _ in ids[1:]:
         j = store.claim(w, cpu=True, max_cpu_jobs=1)
+        assert j is not None
         store.finish(j.id, w, j.attempts, "done", result={})
     cycle_ms = _ms(time.perf_counter() - t, n - 1)
     t = time.perf_counter()
@@ -156,6 +158,7 @@ def recovery(d: Path) -> list[tuple[str, float, str]]:
     total_s = time.perf_counter() - t
     worker.stop()
     done = store.get(job.id)
+    assert done.result is not None
     return [
         ("kill -9, new worker: running again after", resume_s, "s"),
         (f"  resumed from step (of {before} done before the kill)", done.result["resumed_from"], "step"),
@@ -184,7 +187,7 @@ def huey_rows(d: Path, n: int) -> list[tuple[str, float, str]]:
     (d / "hueytasks.py").write_text(textwrap.dedent(HUEY_TASKS))
     os.environ["HUEY_DB"] = str(d / "huey.sqlite")
     sys.path.insert(0, str(d))
-    import hueytasks
+    import hueytasks  # type: ignore[import-not-found]  # written above, at run time
 
     t = time.perf_counter()
     for i in range(n):

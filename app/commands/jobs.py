@@ -172,11 +172,12 @@ def _retry(args: argparse.Namespace) -> int:
 
 
 def _worker(args: argparse.Namespace) -> int:
-    from backend.jobs import Worker, make_executor
+    from backend.jobs import Executor, Worker, make_executor
 
     if args.ray_address is not None and args.executor != "ray":
         raise CliError("--ray-address needs --executor ray")
     store = _open(args.store, must_exist=False)
+    executor: Executor
     try:
         if args.ray_address is not None:
             from backend.jobs import RayExecutor

@@ -35,7 +35,7 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
+def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     """Write ``path`` all-or-nothing: ``write(tmp)`` fills a temporary file beside it, which
     is fsync'ed and renamed over ``path``; the directory is fsync'ed so the rename survives a
     power cut. A crash at any point leaves either the old file or the new one, never half."""
@@ -127,7 +127,7 @@ class RunDir:
     def read_config(self) -> dict[str, Any]:
         return json.loads(self.config_path.read_text(encoding="utf-8"))
 
-    def save_checkpoint(self, write: Callable[[Path], None]) -> None:
+    def save_checkpoint(self, write: Callable[[Path], object]) -> None:
         """Write the checkpoint with ``write(tmp_path)`` (e.g. ``lambda p: torch.save(obj, p)``),
         atomically (:func:`atomic_write`)."""
         atomic_write(self.checkpoint_path, write)

@@ -18,6 +18,7 @@ add (a queue table) is the smallest part of this file. See ``docs/jobs.md``.
 
 from __future__ import annotations
 
+import builtins
 import json
 import os
 import shutil
@@ -265,9 +266,10 @@ class JobStore:
         state: JobState | Iterable[JobState] | None = None,
         kind: str | None = None,
         limit: int | None = None,
-    ) -> list[Job]:
+    ) -> builtins.list[Job]:
         """Jobs, newest first, optionally only in ``state`` (one or several) and of ``kind``."""
-        where, args = [], []
+        where: builtins.list[str] = []
+        args: builtins.list[Any] = []
         if state is not None:
             states = [state] if isinstance(state, str) else list(state)
             bad = [s for s in states if s not in JOB_STATES]
@@ -356,7 +358,9 @@ class JobStore:
 
     # -- events -----------------------------------------------------------------------------
 
-    def events(self, job_id: str | None = None, after_id: int = 0, limit: int = 1000) -> list[JobEvent]:
+    def events(
+        self, job_id: str | None = None, after_id: int = 0, limit: int = 1000
+    ) -> builtins.list[JobEvent]:
         """Events with id > ``after_id`` in id order (of one job, or all), at most ``limit``.
 
         Ids are assigned inside the writing transaction and SQLite serialises writers, so an
@@ -380,7 +384,7 @@ class JobStore:
 
     def wait_events(
         self, after_id: int = 0, timeout_s: float = 15.0, *, job_id: str | None = None, limit: int = 1000
-    ) -> list[JobEvent]:
+    ) -> builtins.list[JobEvent]:
         """Like :meth:`events`, but blocks up to ``timeout_s`` until there is at least one
         (returns ``[]`` on timeout): the loop behind a server-sent-events stream."""
         deadline = time.monotonic() + max(0.0, timeout_s)
@@ -418,7 +422,8 @@ class JobStore:
                 ).fetchone()
                 if running >= max_cpu_jobs:
                     return None
-            sql, args = "SELECT id, attempts FROM jobs WHERE state = 'queued' AND cpu = ?", [int(cpu)]
+            sql = "SELECT id, attempts FROM jobs WHERE state = 'queued' AND cpu = ?"
+            args: builtins.list[Any] = [int(cpu)]
             if kinds is not None:
                 ks = list(kinds)
                 sql += f" AND kind IN ({', '.join('?' * len(ks))})"
@@ -445,7 +450,7 @@ class JobStore:
             )
             return cur.rowcount
 
-    def recover(self) -> list[str]:
+    def recover(self) -> builtins.list[str]:
         """Re-queue every running job whose worker is gone: lease expired, or (same host) its
         worker process is dead. A job with a pending cancel ends ``cancelled`` instead.
         Returns the ids re-queued or cancelled; safe to call from any number of workers."""

@@ -67,7 +67,8 @@ def read_steps(run_dir: Path) -> list[tuple[int, int, int]]:
     path = run_dir / "steps.log"
     if not path.is_file():
         return []
-    return [tuple(int(v) for v in line.split(":")) for line in path.read_text().split()]
+    rows = [line.split(":") for line in path.read_text().split()]
+    return [(int(a), int(c), int(p)) for a, c, p in rows]
 
 
 register_kind("test.echo", "tests.jobs._kinds:echo")
