@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "app.commands.design",
     "app.commands.genome",
     "app.commands.kit",
+    "app.commands.simulation",
     "app.commands.jobs",
     "app.commands.evolve",
     "app.commands.studio",

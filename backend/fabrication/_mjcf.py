@@ -120,7 +120,7 @@ def convex_pieces(
         return len(p) >= 8 and np.linalg.matrix_rank(p - p.mean(axis=0), tol=1e-6) == 3
 
     def score(p: np.ndarray) -> float:
-        d, sign = sd(_hull_surface_samples(p, 400, rng))
+        d, sign = sd(_hull_surface_samples(p, 200, rng))
         return float(np.percentile(np.where(sign > 0, d, 0.0), 95))
 
     if not usable(pts):

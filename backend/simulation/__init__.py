@@ -8,6 +8,10 @@ batch of environments (:class:`SimState` arrays (N, ...)); ``evaluate_fitness`` 
 entry point for evolution and the CLI.
 """
 
+from backend.simulation._fitness import TIERS as TIERS
+from backend.simulation._fitness import FitnessResult as FitnessResult
+from backend.simulation._fitness import TierUnavailableError as TierUnavailableError
+from backend.simulation._fitness import evaluate_fitness as evaluate_fitness
 from backend.simulation._model import Layout as Layout
 from backend.simulation._model import Mount as Mount
 from backend.simulation._model import SimState as SimState
@@ -16,6 +20,8 @@ from backend.simulation._model import kit_for as kit_for
 from backend.simulation._objects import OBJECTS as OBJECTS
 from backend.simulation._objects import ObjectSpec as ObjectSpec
 from backend.simulation._objects import object_names as object_names
+from backend.simulation._screen import ScreenConfig as ScreenConfig
+from backend.simulation._screen import screen as screen
 from backend.simulation._setup import REJECTION_FITNESS as REJECTION_FITNESS
 from backend.simulation._setup import PoseSearchConfig as PoseSearchConfig
 from backend.simulation._setup import Rejection as Rejection

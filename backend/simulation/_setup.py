@@ -213,6 +213,13 @@ def _reaching_pose(model, data, lay, obj, robot, table_z, cfg) -> np.ndarray | N
     return q
 
 
+def _named(reason) -> tuple[str, ...]:
+    """Joints or parts a fabrication reason names (``parts``; older kits: ``joint``)."""
+    parts = tuple(getattr(reason, "parts", ()) or ())
+    joint = getattr(reason, "joint", "")
+    return parts + ((joint,) if joint else ())
+
+
 def _build_or_reject(design: Design, cfg: PoseSearchConfig, t0: float):
     from backend.compiler import compile_design
 
@@ -223,7 +230,7 @@ def _build_or_reject(design: Design, cfg: PoseSearchConfig, t0: float):
     kit = kit_for(design, cfg.preset)
     if kit.rejected:
         n = max(len(kit.mounts), 1)
-        bad = {r.joint for r in kit.reasons if getattr(r, "joint", "")}
+        bad = {name for r in kit.reasons for name in _named(r)}
         fits = sum(1 for m in kit.mounts if not m.reasons and m.name not in bad) / n
         first = kit.reasons[0]
         return None, Rejection(
