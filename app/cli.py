@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "app.commands.genome",
     "app.commands.kit",
     "app.commands.simulation",
+    "app.commands.train",
     "app.commands.jobs",
     "app.commands.evolve",
     "app.commands.studio",

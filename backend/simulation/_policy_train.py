@@ -44,6 +44,10 @@ class RunExistsError(FileExistsError):
     """The run directory already holds a run and ``resume`` was not asked for."""
 
 
+class TrainingStoppedError(RuntimeError):
+    """``stop()`` asked the run to end; it checkpointed first, so a resume continues from there."""
+
+
 class ResumeMismatchError(ValueError):
     """A resume asked for another preset, task or seed than the run was started with."""
 
@@ -176,6 +180,7 @@ def train_task(
     progress: Progress | None = None,
     iterations: int | None = None,
     extra_config: dict[str, Any] | None = None,
+    stop: Callable[[], bool] | None = None,
 ) -> PolicyResult:
     """Train a PPO policy on ``task`` in the run directory ``out_dir``, then replay it for fitness.
 
@@ -189,6 +194,8 @@ def train_task(
         progress: ``progress(stage, fraction)`` after each iteration and during the replay.
         iterations: total PPO iterations (default: the preset's for this task).
         extra_config: more facts for ``config.json`` (e.g. the design).
+        stop: checked after every iteration; when it returns True the run checkpoints and
+            raises :class:`TrainingStoppedError` (a job's cancel, SIGTERM).
     """
     import torch
 
@@ -268,6 +275,9 @@ def train_task(
                     checkpoint()
                 if progress is not None:
                     progress("train", (it + 1) / total)
+                if stop is not None and it < total - 1 and stop():
+                    checkpoint()
+                    raise TrainingStoppedError(f"stopped after iteration {it}; resume to continue")
 
             if start < total:
                 _ppo.learn(runner, total - start, on_iteration=on_iteration, console=console)
@@ -309,3 +319,123 @@ def train_task(
         out_dir=out,
         details={k: v for k, v in result.items() if k not in ("fitness",)},
     )
+
+
+def _warn_if_full_on_cpu(preset: PolicyPreset) -> None:
+    from backend.simulation._vecenv import cuda_available
+
+    if preset.name == "full" and not cuda_available():
+        warnings.warn(
+            "preset 'full' is the paper's budget (4096 environments, 500 iterations for rotate): "
+            "on this CPU machine it takes hours per design; 'quick' is the CPU tier",
+            stacklevel=3,
+        )
+
+
+def train_policy(
+    setup: Any,
+    task: Any,
+    preset: PolicyPreset | str = "quick",
+    out_dir: str | Path | None = None,
+    *,
+    resume: bool = False,
+    seed: int = 0,
+    progress: Progress | None = None,
+    iterations: int | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> PolicyResult:
+    """Train a policy for a prepared design (``backend.simulation.prepare``) on ``task`` and
+    replay it for fitness: the ``quick`` and ``full`` fitness tiers.
+
+    ``out_dir`` None trains in a temporary directory that is deleted afterwards (the result
+    then has ``out_dir`` None); otherwise it is a resumable run directory
+    (:func:`train_task`). ``full`` on a machine without CUDA warns that it is the paper's
+    budget and runs anyway.
+    """
+    import tempfile
+
+    from backend.simulation._vecenv import SetupTask
+
+    preset = get_preset(preset) if isinstance(preset, str) else preset
+    _warn_if_full_on_cpu(preset)
+    extra = {
+        "design": setup.design.to_dict(),
+        "mount": getattr(setup.mount, "name", str(setup.mount)),
+        "objects": list(setup.object_names),
+        "neutral_pose_rad": [float(x) for x in setup.q0],
+        "task_config": _jsonable(task.config),
+    }
+    kwargs = dict(
+        resume=resume, seed=seed, progress=progress, iterations=iterations, extra_config=extra, stop=stop
+    )
+    if out_dir is not None:
+        return train_task(SetupTask(setup, task), preset, out_dir, **kwargs)
+    with tempfile.TemporaryDirectory(prefix="morpho-policy-") as tmp:
+        res = train_task(SetupTask(setup, task), preset, Path(tmp) / "run", **kwargs)
+    return PolicyResult(
+        fitness=res.fitness,
+        terms=res.terms,
+        seconds=res.seconds,
+        iterations=res.iterations,
+        out_dir=None,
+        details=res.details,
+    )
+
+
+def _jsonable(obj: Any) -> Any:
+    import dataclasses
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    return obj
+
+
+def _policy_train_job(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
+    """Job ``policy.train``: params ``design`` (design dict), ``task``, ``preset`` (default
+    quick), ``seed`` (0), ``overrides`` (task config). Trains in the job's run directory and
+    resumes from its checkpoint on a retry; a cancel stops at the next iteration boundary."""
+    from backend.design import Design
+    from backend.simulation._setup import Rejection, prepare
+    from backend.simulation._task import load
+
+    design = Design.from_json(json.dumps(params["design"]))
+    task = load(str(params["task"]), params.get("overrides"))
+    seed = int(params.get("seed", 0))
+    setup = prepare(design, task, seed=seed)
+    if isinstance(setup, Rejection):
+        return {"fitness": setup.fitness, "stage": setup.stage, "reason": str(setup.reason), "tier": "policy"}
+    run_dir = Path(ctx.run_dir)
+    resume = (run_dir / "config.json").exists()
+    try:
+        res = train_policy(
+            setup,
+            task,
+            params.get("preset", "quick"),
+            run_dir,
+            resume=resume,
+            seed=seed,
+            progress=lambda stage, frac: ctx.progress(stage, frac),
+            stop=ctx.cancel_requested,
+        )
+    except TrainingStoppedError:
+        ctx.raise_if_cancelled()
+        raise
+    return {"fitness": res.fitness, "terms": res.terms, "seconds": res.seconds, "iterations": res.iterations}
+
+
+def register_job_kind() -> None:
+    """Register ``policy.train`` with backend.jobs (idempotent)."""
+    from backend.jobs import register_kind
+
+    register_kind("policy.train", f"{__name__}:_policy_train_job")
+
+
+register_job_kind()

@@ -268,6 +268,116 @@ class TaskVecEnv:
         )
 
 
+class SetupTask:
+    """A :class:`BatchTask` over one of SIM's tasks and a prepared design (``Setup``).
+
+    Environment ``i`` simulates object ``i mod n_objects`` (equal environments per object,
+    ``Batch.set_models``) and starts from that object's settled start state with the servos
+    at the neutral pose. Each control step: the task turns actions into joint targets
+    (``action_to_ctrl``) and, for pick, a pull on the object (``applied_force``); after the
+    physics, ``terminated``, the reward terms (``drop`` = terminated, as ``Task.reward``),
+    the fitness integrand and the task-state advance (goals, contacts, pull schedule) are
+    evaluated on the bound arrays. Actor and critic see the same privileged observation.
+    """
+
+    def __init__(self, setup: Any, task: Any) -> None:
+        self.setup, self.sim_task = setup, task
+        self.name = task.name
+        self.lay = setup.layout
+        self.model = setup.models[0]
+        self.control_dt_s = float(task.control_dt_s)
+        self.episode_steps = max(1, round(task.config.episode_s / self.control_dt_s))
+        self.fitness_steps = max(1, round(task.config.fitness_window_s / self.control_dt_s))
+        self.reward_weights = dict(task.config.weights)
+        self.object_body = "object"
+        self._obj_body = int(self.model.body("object").id)
+        # Each object's settled start, unpacked once from its full-physics state vector.
+        starts = []
+        for m, st in zip(setup.models, setup.initial_state, strict=True):
+            d = mujoco.MjData(m)
+            mujoco.mj_setState(m, d, st, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            starts.append((d.qpos.copy(), d.qvel.copy(), d.act.copy()))
+        self._start_qpos = np.stack([q for q, _, _ in starts])
+        self._start_qvel = np.stack([v for _, v, _ in starts])
+        self._start_act = np.stack([a for _, _, a in starts])
+        self._q0 = np.asarray(setup.q0, dtype=np.float64)
+
+    def bind(self, batch: Batch, *, fitness: bool) -> None:
+        from backend.simulation._model import SimState
+
+        n, k = batch.nsim, len(self.setup.models)
+        self.fitness_mode = fitness
+        self.env_object = np.arange(n) % k
+        if k > 1:
+            batch.set_models([self.setup.models[i] for i in self.env_object])
+        self.qpos, self.qvel = batch.bind("qpos"), batch.bind("qvel")
+        self.act, self.ctrl = batch.bind("act"), batch.bind("ctrl")
+        self.xfrc = batch.bind("xfrc_applied")
+        self.sensordata = batch.bind("sensordata")
+        self.state = SimState(qpos=self.qpos, qvel=self.qvel, sensordata=self.sensordata)
+        self.ts: dict[str, np.ndarray] = {}
+        self.time_s = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._raw: dict[str, np.ndarray] = {}
+        self._rate = np.zeros(n)
+        self._batch = batch
+
+    def reset(self, ids: np.ndarray, rng: np.random.Generator) -> None:
+        from backend.simulation._model import SimState
+
+        obj = self.env_object[ids]
+        self.qpos[ids] = self._start_qpos[obj]
+        self.qvel[ids] = self._start_qvel[obj]
+        if self.act.shape[1]:
+            self.act[ids] = self._start_act[obj]
+        self.ctrl[ids] = self._q0
+        self.xfrc[ids] = 0.0
+        self._batch.forward(ids)  # the task's start state reads sensors (distances, contacts)
+        sub = SimState(qpos=self.qpos[ids], qvel=self.qvel[ids], sensordata=self.sensordata[ids])
+        fresh = self.sim_task.init_state(self.lay, sub, self._q0, rng)
+        if not self.ts or len(ids) == len(self.time_s):
+            if len(ids) != len(self.time_s):
+                raise RuntimeError("the first reset of a SetupTask must cover every environment")
+            self.ts = {key: np.array(v) for key, v in fresh.items()}
+        else:
+            for key, v in fresh.items():
+                self.ts[key][ids] = v
+        self.time_s[ids] = 0.0
+
+    def apply_action(self, action: np.ndarray) -> None:
+        self._last_action = action
+        self.ctrl[:] = self.sim_task.action_to_ctrl(self.lay, self.ts["q0"], action)
+        f = self.sim_task.applied_force(self.lay, self.ts, fitness=self.fitness_mode)
+        if f is not None:
+            self.xfrc[:, self._obj_body] = f
+
+    def post_step(self) -> None:
+        t, lay, st = self.sim_task, self.lay, self.state
+        self.time_s += self.control_dt_s
+        self._terminated = np.asarray(t.terminated(lay, st, self.ts), dtype=bool)
+        self._raw = t.reward_terms(lay, st, self.ts, self._last_action, self.ctrl)
+        self._raw["drop"] = self._terminated.astype(np.float64)
+        self._rate = np.asarray(t.fitness_rate(lay, st, self.ts), dtype=np.float64)
+        self.ts = t.advance(lay, st, self.ts, self.time_s)
+
+    def observe(self) -> tuple[np.ndarray, np.ndarray]:
+        obs = self.sim_task.observe(self.lay, self.state, self.ts, self.ctrl)
+        return obs, obs
+
+    def reward_terms(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        return self._raw
+
+    def terminated(self) -> np.ndarray:
+        return self._terminated
+
+    def fitness_progress(self) -> np.ndarray:
+        return self._rate * self.control_dt_s
+
+    def fitness(self, progress_sum: np.ndarray) -> np.ndarray:
+        window_s = self.fitness_steps * self.control_dt_s
+        return self.sim_task.fitness_from_integral(progress_sum, window_s)
+
+
 def env_info(env: TaskVecEnv) -> dict[str, Any]:
     """Facts of an environment for the resolved config of a run."""
     return {

@@ -63,7 +63,7 @@ class TinyTask:
         self._cube_v = int(j.dofadr[0])
         self._dt = 0.0
 
-    def bind(self, batch: Batch) -> None:
+    def bind(self, batch: Batch, *, fitness: bool) -> None:
         self.qpos, self.qvel, self.ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
         self.cube_xpos = batch.body("cube").xpos
         self.prev_action = np.zeros((batch.nsim, self.model.nu))
@@ -79,6 +79,9 @@ class TinyTask:
     def apply_action(self, action: np.ndarray) -> None:
         self.ctrl[:] = self._mid + self._half * action
         self._last_action = action
+
+    def post_step(self) -> None:
+        pass
 
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
         cube = self.qpos[:, self._cube_q : self._cube_q + 7]

@@ -1,0 +1,145 @@
+"""``morpho train``: a PPO policy for a design on a task, as a resumable run directory;
+``morpho replay``: that run's fitness rollout as an offline HTML page."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from app._args import positive_int
+from app._errors import CliError
+from app._io import load_design
+
+PRESET_NAMES = ("quick", "full")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    t = sub.add_parser(
+        "train",
+        help="train a policy for a design on a task (checkpoint, metrics.csv, TensorBoard, fitness.json)",
+    )
+    t.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
+    t.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
+    t.add_argument("--task", required=True, help="task name (rotate, pick)")
+    t.add_argument("--out", type=Path, required=True, help="run directory")
+    t.add_argument(
+        "--preset",
+        choices=PRESET_NAMES,
+        default="quick",
+        help="quick (CPU minutes, the default) or full (the paper's 4096 envs x 500/200 iterations)",
+    )
+    t.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    t.add_argument("--seed", type=int, default=0, help="seed of the weights, sampling and resets")
+    t.add_argument(
+        "--iterations", type=positive_int, default=None, help="PPO iterations (default: the preset's)"
+    )
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=_train)
+
+    r = sub.add_parser("replay", help="write a trained run's fitness rollout as an offline 3D HTML page")
+    r.add_argument("run", type=Path, help="run directory of morpho train")
+    r.add_argument("--out", type=Path, required=True, help="the .html file to write")
+    r.set_defaults(func=_replay)
+
+
+def _check_out(args: argparse.Namespace) -> None:
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} exists and is not a directory")
+    has_run = (out / "config.json").is_file()
+    if args.resume and not has_run:
+        raise CliError(f"--resume: {out} holds no run to resume")
+    if not args.resume and has_run:
+        raise CliError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+
+
+def _train(args: argparse.Namespace) -> int:
+    from backend.simulation import load, prepare, task_names
+
+    if args.task not in task_names():
+        raise CliError(f"unknown task {args.task!r}; tasks: {', '.join(task_names())}")
+    _check_out(args)
+    design = load_design(args.design, args.index)
+
+    import warnings
+
+    from tqdm import tqdm
+
+    from backend.simulation._policy_train import ResumeMismatchError, train_policy
+    from backend.simulation._setup import Rejection
+
+    task = load(args.task)
+    print(f"preparing the design on {args.task} (kit, neutral pose, settling)...", file=sys.stderr)
+    setup = prepare(design, task, seed=args.seed)
+    if isinstance(setup, Rejection):
+        args.out.mkdir(parents=True, exist_ok=True)
+        result = {
+            "fitness": setup.fitness,
+            "stage": setup.stage,
+            "reason": str(setup.reason),
+            "task": args.task,
+            "preset": args.preset,
+        }
+        (args.out / "fitness.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(f"rejected at stage {setup.stage}: fitness {setup.fitness:g} ({setup.reason})")
+        return 0
+
+    bars: dict[str, tqdm] = {}
+
+    def progress(stage: str, fraction: float) -> None:
+        if args.quiet:
+            return
+        if stage not in bars:
+            total = 100
+            unit = "%" if stage == "fitness" else " it"
+            desc = "train" if stage == "train" else "fitness replay"
+            bars[stage] = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=True)
+        b = bars[stage]
+        b.n = round(100 * fraction)
+        b.refresh()
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        try:
+            res = train_policy(
+                setup,
+                task,
+                args.preset,
+                args.out,
+                resume=args.resume,
+                seed=args.seed,
+                progress=progress,
+                iterations=args.iterations,
+            )
+        except ResumeMismatchError as exc:
+            raise CliError(str(exc)) from None
+        finally:
+            for b in bars.values():
+                b.close()
+    unit = {"rotate": "rad/s", "pick": "s held"}.get(args.task, "")
+    terms = ", ".join(f"{k} {v:+.3g}" for k, v in res.terms.items())
+    print(
+        f"fitness {res.fitness:.4g} {unit} ({args.task}, preset {args.preset}, {res.iterations} iterations, "
+        f"{res.seconds:.0f} s); reward terms per step: {terms}"
+    )
+    print(f"run: {args.out} (morpho replay {args.out} --out replay.html)")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    if not args.run.is_dir():
+        raise CliError(f"{args.run}: no such run directory")
+    if args.out.suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"--out must name an .html file, got {args.out}")
+    if args.out.is_dir():
+        raise CliError(f"--out {args.out} is a directory")
+    from backend.simulation._replay import write_replay_html
+
+    try:
+        path = write_replay_html(args.run, args.out)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB; open it from file://, no network needed)")
+    return 0
