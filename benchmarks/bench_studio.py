@@ -13,7 +13,11 @@ Each row is run cold (``prefetch`` off, every position decoded on demand) and wi
 studio's own strategy (the whole slider track prefetched in the background, then the
 slider moved along it). The model is the shipped one (``models/``) if present, else a
 ``tiny``-profile model with random weights, said so in the header.
-Run: ``make bench-studio`` (or ``python benchmarks/bench_studio.py --steps 25``).
+The **browser** rows measure what the user sees: key press to pixels in headless Chromium
+(:func:`bench_browser` says how), one keyboard step at a time and as a fast drag.
+Run: ``make bench-studio`` (or ``python benchmarks/bench_studio.py --rows browser``).
+To compare with another tree (e.g. the last commit before a change), run this file with
+that tree first on ``PYTHONPATH`` and ``--label before``.
 """
 
 from __future__ import annotations
@@ -57,7 +61,10 @@ def _stats(ms: list[float]) -> tuple[float, float]:
 
 
 def _service(model, *, prefetch: bool):
-    from backend.service import DesignService, ServiceConfig, load_build_kit
+    try:
+        from backend.service import DesignService, ServiceConfig, load_build_kit
+    except ImportError:  # a tree from before the engine had its own package (the before row)
+        from backend.api import DesignService, ServiceConfig, load_build_kit
 
     return DesignService(
         ServiceConfig(prefetch=prefetch), genome=model, genome_detail="bench", build_kit=load_build_kit()[0]
@@ -149,12 +156,155 @@ def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefet
     return total, firsts, parts, track_s
 
 
+KEY_GUARD_JS = (
+    "document.body.addEventListener('keydown', (e) => { if (e.target.closest && "
+    "e.target.closest('[role=slider]')) e.stopPropagation(); });"
+)
+"""The studio's own slider key guard (``frontend/studio/_page.py``), injected by the benchmark
+too, so a tree without it (the before row) is measured with the camera still."""
+
+
+def _quiet(page, *, after_ms: float, quiet_ms: float = 350.0, limit_s: float = 4.0) -> dict:
+    """Wait until the canvas has not changed for ``quiet_ms`` (or ``limit_s``); the probe."""
+    end = time.time() + limit_s
+    while True:
+        p = page.evaluate("window.__probe")
+        last = max([after_ms] + [f[0] for f in p["frames"] if f[0] > after_ms])
+        if time.time() * 1000 - last > quiet_ms or time.time() > end:
+            return p
+        page.wait_for_timeout(50)
+
+
+def bench_browser(model, a: np.ndarray, b: np.ndarray, *, steps: int, drag_moves: int, drag_ms: float):
+    """Key-press-to-pixels in real headless Chromium, along the prefetched track.
+
+    Method: the page gets :data:`frontend.headless.PIXEL_PROBE_JS` before its own scripts
+    (every WebGL frame kept readable; each animation frame's 96 × 60 downscale of the 3-D
+    canvas compared with the frame before). A step is one ``ArrowRight`` on the focused
+    ``t`` slider thumb, as a person presses it; its latency is from the keydown's own
+    timestamp to the first frame after it whose pixels differ, over the steps whose
+    decoded body differs from the one before (an unchanged body changes no pixel). The
+    drag is ``drag_moves`` key presses ``drag_ms`` apart.
+    """
+    import tempfile
+    from dataclasses import replace
+
+    from playwright.sync_api import sync_playwright
+
+    from frontend.headless import PIXEL_PROBE_JS
+    from frontend.studio import Studio, StudioConfig
+
+    studio = Studio(StudioConfig(port=0), service=_service(model, prefetch=True))
+    shows: list[tuple[float, float, bool]] = []  # (epoch ms, t on show, exact)
+    out: dict[str, object] = {}
+    with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
+        ctx = pw.chromium.launch_persistent_context(
+            profile,
+            executable_path=CHROMIUM,
+            args=CHROMIUM_ARGS,
+            headless=True,
+            viewport={"width": 1400, "height": 900},
+        )
+        ctx.add_init_script(PIXEL_PROBE_JS)
+        page = ctx.new_page()
+        page.goto(f"http://127.0.0.1:{studio.port}/")
+        while not studio.sessions:
+            time.sleep(0.01)
+        s = next(iter(studio.sessions.values()))
+        while s.updates < 1:
+            time.sleep(0.01)
+        show = s._show
+
+        def logged(design, **kw):
+            show(design, **kw)
+            shows.append((time.time() * 1000, s.explorer.state.t, kw.get("final", True)))
+
+        s._show = logged
+        with s.lock:
+            c = s.explorer.state.corners.copy()
+            c[0], c[1] = a, b
+            s.explorer.state = replace(s.explorer.state, corners=c, t=0.0)
+        s.prefetch_track()
+        studio.service.prefetch_idle(None)
+        s.set_t(0.0)
+        s.worker.wait_idle(10)
+        page.wait_for_timeout(1500)
+        page.evaluate(KEY_GUARD_JS)
+        sid = page.locator("label", has_text="t (A→B)").first.get_attribute("for")
+        thumb = page.locator(f"[id='{sid}']").locator("[role=slider]")
+        thumb.focus()
+        reset = "for (const k of ['keys', 'frames', 'recv', 'sent']) window.__probe[k].length = 0"
+        lat, sent_kb = [], []
+        for k in range(steps):
+            page.evaluate(reset)
+            before = s.design
+            n = len(shows)
+            target = round((k + 1) / 100, 2)
+            thumb.press("ArrowRight")
+            end = time.time() + 5
+            while time.time() < end and not any(x[1] == target and x[2] for x in shows[n:]):
+                time.sleep(0.002)
+            key = page.evaluate("window.__probe.keys[0][0]")
+            p = _quiet(page, after_ms=key)
+            if s.design == before:
+                continue
+            frames = [f[0] for f in p["frames"] if f[0] > key]
+            if frames:
+                lat.append(frames[0] - key)
+            sent = getattr(s.body, "sent_bytes", None)
+            if sent is None:  # a tree that sends every part every step
+                sent = sum(v.vertices.nbytes + v.faces.nbytes for v in s.view.parts)
+            sent_kb.append(sent / 1024)
+        out["step_ms"], out["step_kb"] = lat, sent_kb
+        # The drag: many moves meant to take drag_moves × drag_ms.
+        page.evaluate(reset)
+        n = len(shows)
+        t_start = round(steps / 100, 2)
+        for _ in range(drag_moves):
+            thumb.press("ArrowRight")
+            page.wait_for_timeout(drag_ms)
+        final = round(t_start + drag_moves / 100, 2)
+        end = time.time() + 30
+        while time.time() < end and not any(x[1] == final and x[2] for x in shows[n:]):
+            time.sleep(0.005)
+        keys = [x[0] for x in page.evaluate("window.__probe.keys")]
+        p = _quiet(page, after_ms=keys[-1])
+        frames = [f[0] for f in p["frames"] if f[0] > keys[0]]
+        done_ms = max(frames[-1] if frames else keys[-1], max(x[0] for x in shows[n:]))
+        drag_shows = [x for x in shows[n:] if x[2]]
+        # Positions the page is behind the slider at each painted frame during the drag.
+        behind = []
+        for f in frames:
+            on = [x[1] for x in drag_shows if x[0] <= f]
+            pressed = sum(1 for kk in keys if kk <= f)
+            shown = round(100 * ((on[-1] if on else t_start) - t_start))
+            behind.append(pressed - shown)
+        out["drag_s"] = (done_ms - keys[0]) / 1000
+        out["drag_after_last_ms"] = done_ms - keys[-1]
+        out["drag_bodies"] = len(drag_shows)
+        out["drag_behind_max"] = max(behind) if behind else 0
+        ctx.close()
+    studio.stop()
+    studio.service.close()
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=25, help="slider positions per row")
     ap.add_argument("--model", default="shipped", help="shipped (default), tiny, or a checkpoint path")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--rows",
+        default="api,studio,browser",
+        help="which rows: api (HTTP client), studio (update path), browser (key-press-to-pixels)",
+    )
+    ap.add_argument("--browser-steps", type=int, default=30, help="keyboard steps in the browser row")
+    ap.add_argument("--drag-moves", type=int, default=20, help="key presses in the browser drag")
+    ap.add_argument("--drag-ms", type=float, default=50.0, help="milliseconds between drag presses")
+    ap.add_argument("--label", default="", help="a word for this tree in the browser rows (e.g. before)")
     args = ap.parse_args()
+    rows = set(args.rows.split(","))
     from backend.genome import random_genome
 
     model, what = _model(args.model)
@@ -169,11 +319,14 @@ def main() -> None:
     )
     print(f"{'path':<22} | {'strategy':<20} | {'p50 ms':>7} | {'p95 ms':>7} | notes")
     print("-" * 96)
-    for prefetch in (False, True):
+    for prefetch in (False, True) if rows & {"api", "studio"} else ():
         strat = "prefetched track" if prefetch else "cold (no prefetch)"
-        p50, p95 = _stats(bench_api(model, a, b, ts, prefetch=prefetch))
-        note = "slerp + decode + mesh (GLB)"
-        print(f"{'API client (HTTP)':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | {note}", flush=True)
+        if "api" in rows:
+            p50, p95 = _stats(bench_api(model, a, b, ts, prefetch=prefetch))
+            note = "slerp + decode + mesh (GLB)"
+            print(f"{'API client (HTTP)':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | {note}", flush=True)
+        if "studio" not in rows:
+            continue
         tot, firsts, parts, track_s = bench_studio(model, a, b, ts, prefetch=prefetch)
         f50, f95 = _stats(firsts)
         print(
@@ -187,6 +340,25 @@ def main() -> None:
             f"{'studio: exact body':<22} | {strat:<20} | {p50:7.0f} | {p95:7.0f} | median decode "
             f"{split['decode']:.0f}, compile+mesh {split['view']:.0f}, draw {split['draw']:.0f}"
             + (f"; whole 101-step track ready in {track_s:.1f} s" if prefetch else ""),
+            flush=True,
+        )
+    if "browser" in rows:
+        r = bench_browser(
+            model, a, b, steps=args.browser_steps, drag_moves=args.drag_moves, drag_ms=args.drag_ms
+        )
+        name = f"browser {args.label}".strip()
+        p50, p95 = _stats(r["step_ms"]) if r["step_ms"] else (float("nan"), float("nan"))
+        kb = float(np.median(r["step_kb"])) if r["step_kb"] else float("nan")
+        print(
+            f"{name + ': key→pixels':<22} | {'prefetched track':<20} | {p50:7.0f} | {p95:7.0f} | "
+            f"{len(r['step_ms'])} steps that changed the body; median {kb:.0f} kB of mesh sent a step",
+            flush=True,
+        )
+        print(
+            f"{name + ': drag':<22} | {f'{args.drag_moves} moves, {args.drag_ms:.0f} ms apart':<20} | "
+            f"{1000 * r['drag_s']:7.0f} | {'':>7} | first key to last body painted; "
+            f"{r['drag_after_last_ms']:.0f} ms after the last key; {r['drag_bodies']} bodies drawn; "
+            f"at most {r['drag_behind_max']} positions behind the slider",
             flush=True,
         )
 

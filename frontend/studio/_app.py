@@ -7,11 +7,15 @@ other's sliders, and a tab that has not given the access token sees no design at
 
 from __future__ import annotations
 
+import asyncio
 import hmac
+import logging
 import threading
+import time
 from dataclasses import dataclass
 
 import viser
+from viser import _messages
 
 from backend.service import DesignService
 from frontend.studio._session import StudioSession
@@ -29,6 +33,62 @@ class StudioConfig:
     """Access token a tab must enter before it gets a session (None: no gate)."""
     seed: int = 0
     """Seed of each tab's random genomes and samples (tab ``i`` uses ``seed + i``)."""
+    token_wait_s: float = 1.0
+    """After a wrong token, the same tab waits this long before its next try, doubling
+    with every further miss (1, 2, 4 … s, capped by ``token_max_wait_s``)."""
+    token_max_wait_s: float = 60.0
+    """Longest wait between two tries of one tab."""
+    token_tries_per_minute: int = 20
+    """Wrong tokens accepted from all tabs together per minute; past that every tab waits
+    (a script opening fresh tabs gains nothing over one tab)."""
+
+
+_log = logging.getLogger("morpho.studio")
+
+
+class TokenGate:
+    """Rate limits for access-token tries: per tab (doubling waits) and studio-wide."""
+
+    def __init__(self, config: StudioConfig) -> None:
+        self.config = config
+        self._lock = threading.Lock()
+        self._misses: dict[int, int] = {}
+        self._next_try: dict[int, float] = {}
+        self._recent: list[float] = []
+
+    def wait_s(self, client_id: int, now: float) -> float:
+        """Seconds the tab must still wait before its next try (0: it may try now)."""
+        with self._lock:
+            self._recent = [t for t in self._recent if now - t < 60.0]
+            wait = self._next_try.get(client_id, 0.0) - now
+            if len(self._recent) >= self.config.token_tries_per_minute:
+                wait = max(wait, 60.0 - (now - self._recent[0]))
+            return max(wait, 0.0)
+
+    def miss(self, client_id: int, now: float) -> float:
+        """Record a wrong token; returns how long the tab now waits."""
+        with self._lock:
+            n = self._misses[client_id] = self._misses.get(client_id, 0) + 1
+            wait = min(self.config.token_wait_s * 2 ** (n - 1), self.config.token_max_wait_s)
+            self._next_try[client_id] = now + wait
+            self._recent.append(now)
+            return wait
+
+    def forget(self, client_id: int) -> None:
+        with self._lock:
+            self._misses.pop(client_id, None)
+            self._next_try.pop(client_id, None)
+
+
+def _token_field_js(label: str) -> str:
+    """Make the token field a password field (Viser's text input has no such option)."""
+    return (
+        "(() => { const f = () => { const l = [...document.querySelectorAll('label')]"
+        f".find((x) => x.textContent.trim() === {label!r}); const i = l && "
+        "[...document.querySelectorAll('input')].find((x) => "
+        "l.compareDocumentPosition(x) & Node.DOCUMENT_POSITION_FOLLOWING); "
+        "if (!i) return setTimeout(f, 50); i.type = 'password'; i.autocomplete = 'off'; }; f(); })();"
+    )
 
 
 class Studio:
@@ -41,6 +101,9 @@ class Studio:
         self.sessions: dict[int, StudioSession] = {}
         self._lock = threading.Lock()
         self._gates: dict[int, list[viser.GuiInputHandle]] = {}
+        self.token_gate = TokenGate(self.config)
+        self.dropped_messages = 0
+        """Malformed or unexpected websocket messages dropped (logged as one line each)."""
         self.server = viser.ViserServer(
             host=self.config.host, port=self.config.port, label="Morphostudio", verbose=False
         )
@@ -51,6 +114,25 @@ class Studio:
         )
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        self._quiet_junk_messages()
+
+    def _quiet_junk_messages(self) -> None:
+        """A message Viser cannot apply (made-up property names, values of the wrong type,
+        from a tab with or without the token) fails in a task on Viser's event loop; drop it
+        with one log line instead of a traceback."""
+        loop = self.server._websock_server._background_event_loop  # noqa: SLF001 (no public hook)
+        if loop is None:
+            return
+
+        def handler(loop: asyncio.AbstractEventLoop, context: dict) -> None:
+            exc = context.get("exception")
+            if isinstance(exc, (AssertionError, ValueError, TypeError, KeyError, AttributeError)):
+                self.dropped_messages += 1
+                _log.warning("dropped a websocket message the studio cannot apply: %s", type(exc).__name__)
+                return
+            loop.default_exception_handler(context)
+
+        loop.call_soon_threadsafe(loop.set_exception_handler, handler)
 
     @property
     def port(self) -> int:
@@ -66,15 +148,30 @@ class Studio:
         note = client.gui.add_markdown("**Morphostudio** · this studio needs its access token.")
         field = client.gui.add_text("Access token", "")
         enter = client.gui.add_button("Enter")
+        client._websock_connection.queue_message(  # noqa: SLF001 (Viser's own script message)
+            _messages.RunJavascriptMessage(source=_token_field_js("Access token"))
+        )
 
         def check(_: viser.GuiEvent) -> None:
+            now = time.monotonic()
+            wait = self.token_gate.wait_s(client.client_id, now)
+            if wait > 0:
+                client.add_notification(
+                    "Too many tries", f"Try again in {wait:.0f} s.", color="red", auto_close_seconds=5.0
+                )
+                return
             if hmac.compare_digest(field.value.encode(), self.config.token.encode()):
+                self.token_gate.forget(client.client_id)
                 for h in self._gates.pop(client.client_id, []):
                     h.remove()
                 self._admit(client)
             else:
+                wait = self.token_gate.miss(client.client_id, now)
                 client.add_notification(
-                    "Wrong token", "Ask whoever started the studio.", color="red", auto_close_seconds=5.0
+                    "Wrong token",
+                    f"Ask whoever started the studio. Next try in {wait:.0f} s.",
+                    color="red",
+                    auto_close_seconds=5.0,
                 )
 
         enter.on_click(check)
@@ -87,6 +184,7 @@ class Studio:
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         self._gates.pop(client.client_id, None)
+        self.token_gate.forget(client.client_id)
         with self._lock:
             session = self.sessions.pop(client.client_id, None)
         if session is not None:

@@ -1,17 +1,59 @@
-"""Drawing a design's parts into a Viser scene (one client's scene or the shared one)."""
+"""Drawing a design's parts into a Viser scene (one client's scene or the shared one).
+
+What a slider step costs in the page is mostly the page's own work on each mesh it gets
+(geometry, normals, a render), so a step sends only the parts whose mesh changed, each
+decimated for display (quadric decimation to :data:`DISPLAY_KEEP` of its triangles).
+"""
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 import viser
 
-from backend.service import ViewPart
+from backend.service import LRU, ViewPart
 from frontend.studio._colours import part_rgb
 
 BODY_NODE = "/body"
 """Scene node under which the current body's parts hang (``/body/<part name>``)."""
+DISPLAY_KEEP = 0.4
+"""Share of a display mesh's triangles kept for drawing. The engine's 6 mm lattice meshes
+have about 10k triangles a design; 40 % of them keep the silhouette at studio zoom
+(looked at side by side) and cut the bytes a step sends by about 60 %."""
+MIN_DECIMATE_FACES = 200
+"""Parts with fewer triangles are drawn as they are (decimating them saves nothing)."""
+_DISPLAY_CACHE: LRU[bytes, tuple[np.ndarray, np.ndarray]] = LRU(4096)
+
+
+def mesh_key(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """A digest of a mesh's bytes: two parts with the same key draw the same."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(np.ascontiguousarray(vertices).tobytes())
+    h.update(np.ascontiguousarray(faces).tobytes())
+    return h.digest()
+
+
+def display_mesh(
+    vertices: np.ndarray, faces: np.ndarray, *, key: bytes | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (V', 3) float32, faces (F', 3) uint32)``: the mesh decimated to about
+    :data:`DISPLAY_KEEP` of its triangles (memoised by :func:`mesh_key`)."""
+    if len(faces) < MIN_DECIMATE_FACES:
+        return vertices, faces
+
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        import fast_simplification
+
+        v, f = fast_simplification.simplify(
+            np.asarray(vertices, dtype=np.float32),
+            np.asarray(faces, dtype=np.int32),
+            target_reduction=1.0 - DISPLAY_KEEP,
+        )
+        return np.asarray(v, dtype=np.float32), np.asarray(f, dtype=np.uint32)
+
+    return _DISPLAY_CACHE.get_or_make(key or mesh_key(vertices, faces), make)
 
 
 class BodyView:
@@ -21,6 +63,11 @@ class BodyView:
         self._scene = scene
         self._node = node
         self._handles: dict[str, viser.MeshHandle] = {}
+        self._drawn: dict[str, tuple] = {}  # part name -> what its node shows now
+        self.sent_parts = 0
+        """Part meshes sent by the last :meth:`show` (unchanged parts are not sent again)."""
+        self.sent_bytes = 0
+        """Vertex and index bytes sent by the last :meth:`show`."""
         self.opacity: float = 1.0
         """Opacity chosen in the inspector (1 opaque)."""
         self.showing: str = ""
@@ -43,22 +90,36 @@ class BodyView:
         keep = {p.name for p in parts}
         for name in [n for n in self._handles if n not in keep]:
             self._handles.pop(name).remove()
+            self._drawn.pop(name, None)
         alpha = self.opacity if opacity is None else min(opacity, self.opacity)
+        self.sent_parts = self.sent_bytes = 0
         for p in parts:
+            colour = part_rgb(p.appendage, p.segment, p.count)
+            mkey = mesh_key(p.vertices, p.faces)
+            drawn = (mkey, colour, alpha, kind)
+            if self._drawn.get(p.name) == drawn:
+                continue  # the same mesh, colour and look: nothing to send
+            v, f = display_mesh(p.vertices, p.faces, key=mkey) if kind == "view" else (p.vertices, p.faces)
             # Re-adding under the same name replaces the node in place (no flicker).
             self._handles[p.name] = self._scene.add_mesh_simple(
                 f"{self._node}/{p.name}",
-                p.vertices,
-                p.faces,
-                color=part_rgb(p.appendage, p.segment, p.count),
+                v,
+                f,
+                color=colour,
                 opacity=None if alpha >= 1.0 else alpha,
                 side="front" if alpha >= 1.0 else "double",
             )
+            self._drawn[p.name] = drawn
+            self.sent_parts += 1
+            self.sent_bytes += v.nbytes + f.nbytes
         self.showing = kind
 
     def set_opacity(self, opacity: float) -> None:
         """Make every part ``opacity`` opaque (0-1)."""
+        if float(opacity) == self.opacity:
+            return
         self.opacity = float(opacity)
+        self._drawn = {n: (k[0], k[1], self.opacity, k[3]) for n, k in self._drawn.items()}
         for h in self._handles.values():
             h.opacity = None if self.opacity >= 1.0 else self.opacity
 

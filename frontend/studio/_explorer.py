@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from backend.design import Design
 from backend.genome import LATENT_DIM
 from backend.service import DesignService, unit_genome
 
@@ -72,6 +73,9 @@ class WalkState:
     """Pad position along A→B and C→D."""
     v: float = 0.0
     """Pad position along A→C and B→D."""
+    anchor: Design | None = None
+    """The design corner A stands for, when A came from opening a design: at A the walk
+    shows this design itself, not the decode of its genome (which may differ)."""
 
 
 class Explorer:
@@ -101,6 +105,13 @@ class Explorer:
 
     def set_pad(self, u: float, v: float) -> None:
         self.state = replace(self.state, mode="pad", u=snap(u, PAD_STEP), v=snap(v, PAD_STEP))
+
+    @property
+    def at_anchor(self) -> Design | None:
+        """The opened design if the walk stands exactly at corner A and A has one."""
+        s = self.state
+        at_a = s.t == 0.0 if s.mode == "slerp" else (s.u, s.v) == (0.0, 0.0)
+        return s.anchor if at_a else None
 
     def where(self) -> str:
         """The position on show in words (``t = 0.35`` or ``u = 0.50, v = 0.25``)."""
@@ -157,19 +168,21 @@ class Explorer:
         self.history.append(self.state)
         del self.history[:-MAX_HISTORY]
 
-    def start_from(self, z: np.ndarray) -> None:
-        """Make ``z`` corner A and show it (slider and pad back at A)."""
+    def start_from(self, z: np.ndarray, *, anchor: Design | None = None) -> None:
+        """Make ``z`` corner A and show it (slider and pad back at A); ``anchor``: the
+        design ``z`` encodes, shown itself at A."""
         self._push()
         c = self.state.corners.copy()
         c[0] = unit_genome(z)
-        self.state = replace(self.state, corners=c, t=0.0, u=0.0, v=0.0)
+        self.state = replace(self.state, corners=c, t=0.0, u=0.0, v=0.0, anchor=anchor)
 
     def set_corner(self, name: str, z: np.ndarray) -> None:
         """Replace one corner (the genome on show moves if that corner weighs in)."""
         self._push()
         c = self.state.corners.copy()
         c[CORNER_NAMES.index(name)] = unit_genome(z)
-        self.state = replace(self.state, corners=c)
+        anchor = None if name == "A" else self.state.anchor
+        self.state = replace(self.state, corners=c, anchor=anchor)
 
     def randomise(self, *names: str) -> None:
         """Fresh random genomes for the named corners."""
@@ -177,7 +190,8 @@ class Explorer:
         c = self.state.corners.copy()
         for name in names:
             c[CORNER_NAMES.index(name)] = self.service.random_genome(self.rng)
-        self.state = replace(self.state, corners=c)
+        anchor = None if "A" in names else self.state.anchor
+        self.state = replace(self.state, corners=c, anchor=anchor)
 
     def nudge(self, angle_rad: float, *, dim: int | None = None) -> np.ndarray:
         """Step the genome on show ``angle_rad`` along a random direction (``dim`` None) or

@@ -9,27 +9,46 @@ their own thread, so the page stays responsive while either runs.
 
 from __future__ import annotations
 
+import base64
+import json
 import threading
 import time
+import zlib
+from dataclasses import replace
 from typing import TYPE_CHECKING
+from urllib.parse import parse_qs
 
 import numpy as np
 import viser
 
 from backend.api import GenomeMsg
 from backend.design import MAX_JSON_BYTES, Design, DesignError, sample_design
-from backend.service import DesignService, DesignView, GenomeUnavailableError
-from frontend.studio._barcode import barcode_figure
+from backend.service import DesignService, DesignView, GenomeUnavailableError, unit_genome
+from frontend.studio._barcode import barcode_image
 from frontend.studio._body import BodyView
-from frontend.studio._describe import design_parameters_md, design_summary_md, walk_line_md
-from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer
+from frontend.studio._describe import design_parameters_md, design_summary_md, step_change_md, walk_line_md
+from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer, WalkState
 from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
 from frontend.studio._pad import pad_figure
+from frontend.studio._page import PageLink
 from frontend.studio._worker import LatestWorker
 
 if TYPE_CHECKING:
     from frontend.studio._app import Studio
+
+
+CAMERA_FOV_DEG = 45.0
+"""Vertical field of view of every tab's camera."""
+VIEW_DIRECTION = np.array([0.62, -0.62, 0.48]) / np.linalg.norm([0.62, -0.62, 0.48])
+"""From the body's centre toward the camera: a three-quarter view from the front right."""
+FRAME_MARGIN = 1.15
+"""Camera distance over the distance at which the body's bounding sphere just fits."""
+MIN_FRAME_RADIUS_M = 0.04
+"""Smallest radius framed (a tiny body is not zoomed in on past this)."""
+GRAPH_BODY_OPACITY = 0.3
+"""Part opacity while the kinematic graph is shown (the graph inside stays legible)."""
+_UNSET = object()
 
 
 class StudioSession:
@@ -54,7 +73,13 @@ class StudioSession:
         self.previews = 0
         """Stand-in bodies drawn (a nearby decoded position while the exact one decodes)."""
         self.last_timing_ms: dict[str, float] = {}
-        """Wall times (ms) of the last update: decode, view (compile + meshes), draw, total."""
+        """Wall times (ms) of the last update: decode, view (compile + meshes), draw, total,
+        and ``page`` (from the body being sent to the page saying it painted it)."""
+        self.change_note = ""
+        """The warning of the last slider step if it replaced the body (else empty)."""
+        self._gui_values: dict[tuple[int, str], object] = {}
+        self._frame_next = True  # frame the camera on the next body (discrete steps)
+        self._url_state = ""
         self.explorer: Explorer | None = None
         self.genome_note = self.service.genome_detail
         if self.service.genome is not None:
@@ -66,9 +91,10 @@ class StudioSession:
         self._overlays: dict[str, list[viser.SceneNodeHandle]] = {}
         self.kit = KitView(self)
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
+        self.page = PageLink(client, on_hello=self._on_hello)
         self._build_gui()
-        client.camera.fov = float(np.deg2rad(45.0))
-        client.camera.position = (0.62, -0.62, 0.48)  # the whole 0.64 m grid cube in view
+        client.camera.fov = float(np.deg2rad(CAMERA_FOV_DEG))
+        client.camera.position = (0.62, -0.62, 0.48)  # the grid cube, until a body is framed
         client.camera.look_at = (0.0, 0.0, 0.0)
         if self.explorer is not None:
             self.worker.submit(self.refresh_genome)
@@ -138,7 +164,7 @@ class StudioSession:
                 "32 dimensions, lower row the negative part; darker is larger.",
                 visible=has,
             )
-            self.barcode = gui.add_plotly(barcode_figure(np.zeros(32)), aspect=0.3, visible=has)
+            self.barcode = gui.add_image(barcode_image(np.zeros(32)), format="png", visible=has)
             self.genome_text = gui.add_text("Genome (JSON)", "", multiline=True)
             self.use_genome = gui.add_button("Use genome from text", disabled=not has)
             self.use_genome.on_click(self._on_use_genome)
@@ -160,7 +186,7 @@ class StudioSession:
             self.opacity = gui.add_slider("Part opacity", min=0.1, max=1.0, step=0.05, initial_value=1.0)
             self.show_voxels.on_update(lambda _: self._submit_overlays())
             self.show_graph.on_update(lambda _: self._submit_overlays())
-            self.opacity.on_update(lambda _: self.body.set_opacity(self.opacity.value))
+            self.opacity.on_update(lambda _: self._apply_opacity())
             self.kit.build_show_gui(gui)
         with gui.add_folder("Decoded parameters", expand_by_default=False):
             self.params = gui.add_markdown("")
@@ -250,6 +276,10 @@ class StudioSession:
 
     def _on_use_genome(self, _: viser.GuiEvent) -> None:
         try:
+            raw = np.asarray(json.loads(self.genome_text.value).get("z"), dtype=np.float64).reshape(-1)
+        except (ValueError, TypeError, AttributeError):
+            raw = None
+        try:
             z = np.asarray(GenomeMsg.model_validate_json(self.genome_text.value).z)
         except ValueError as exc:  # pydantic's ValidationError is a ValueError
             msg = "; ".join(e["msg"].removeprefix("Value error, ") for e in getattr(exc, "errors", list)())
@@ -257,6 +287,15 @@ class StudioSession:
             return
         with self.lock:
             self.explorer.start_from(z)
+        if raw is not None and raw.shape == z.shape:
+            with np.errstate(over="ignore"):
+                length = float(np.linalg.norm(raw / np.abs(raw).max()) * np.abs(raw).max())
+            if not np.isclose(length, 1.0, rtol=1e-6):
+                self._notify(
+                    "Genome projected onto the sphere",
+                    f"Its length was {length:.3g}; the studio uses the unit vector along it.",
+                    color="blue",
+                )
         self._after_step()
 
     # ----- state changes (also the benchmark's and the tests' entry points) -----------------
@@ -273,6 +312,7 @@ class StudioSession:
         self.worker.submit(self.refresh_genome)
 
     def _after_step(self) -> None:
+        self._frame_next = True
         self._sync_walk_gui()
         self.worker.submit(self.refresh_genome)
         self.prefetch_track()
@@ -306,6 +346,11 @@ class StudioSession:
             z = self.explorer.z
             where = self.explorer.where()
             mode = self.explorer.state.mode
+            anchor = self.explorer.at_anchor
+        if anchor is not None:
+            self._show(anchor, z=z, source=f"The opened design itself, at corner A ({where})", t_decode=0.0)
+            return
+        with self.lock:
             near = [] if self.service.cached_decode(z) is not None else self.explorer.neighbours()
         for words, zn in near:
             d = self.service.cached_decode(zn)
@@ -325,40 +370,65 @@ class StudioSession:
     def open_design(self, design: Design, *, source: str) -> None:
         """Show ``design`` as it is; with a model, its genome becomes corner A."""
         z = None
+        self._frame_next = True
         if self.explorer is not None:
             z = self.service.encode(design)
             with self.lock:
-                self.explorer.start_from(z)
+                self.explorer.start_from(z, anchor=design)
             self._sync_walk_gui()
             self.prefetch_track()
-            source += " (its genome is now corner A: move the slider to walk from it)"
+            source += " (the design itself at corner A; its genome is A: move the slider to walk from it)"
         self._show(design, z=z, source=source, t_decode=0.0)
 
     def show_design(self, design: Design, *, source: str) -> None:
         """Show ``design`` as it is, with no genome."""
+        self._frame_next = True
         self._show(design, z=None, source=source, t_decode=0.0)
 
     def _show(
         self, design: Design, *, z: np.ndarray | None, source: str, t_decode: float, final: bool = True
     ) -> None:
         """Draw ``design`` and describe it; ``final`` False marks a stand-in (a nearby
-        position's body shown while the exact one decodes), counted in :attr:`previews`."""
+        position's body shown while the exact one decodes), counted in :attr:`previews`.
+
+        Only what changed is sent (the parts whose mesh changed, the panels whose text
+        changed); then, for an exact body, the worker waits until the page says it painted
+        it, so the next body is the latest position, not a queue (see ``_page.py``).
+        """
         t1 = time.perf_counter()
         view = self.service.view(design)  # compile + meshes, or a cache hit
         t3 = time.perf_counter()
         with self.lock, self.client.atomic():
+            previous = self.view
+            new_design = design != self.design
             self.design, self.view, self.z, self.source = design, view, z, source
-            self.body.show(view.parts)
-            self.summary.content = design_summary_md(view, source=source)
-            self.walk_summary.content = walk_line_md(view)
-            self.params.content = design_parameters_md(design)
-            self.genome_text.value = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
+            if new_design or self.body.showing != "view":
+                self.body.show(view.parts)
+            else:
+                self.body.sent_parts = self.body.sent_bytes = 0
+            if final and not self._frame_next and previous is not None and new_design:
+                self.change_note = step_change_md(previous, view)
+            elif final:
+                self.change_note = ""
+            self._put(self.summary, "content", design_summary_md(view, source=source))
+            walk = walk_line_md(view) + (f"\n\n{self.change_note}" if self.change_note else "")
+            self._put(self.walk_summary, "content", walk)
+            self._put(self.params, "content", design_parameters_md(design))
+            text = GenomeMsg(z=z.tolist()).model_dump_json() if z is not None else ""
+            self._put(self.genome_text, "value", text)
             if z is not None:
-                self.barcode.figure = barcode_figure(z)
+                self._put(self.barcode, "image", z, lambda: barcode_image(z))
             if self.explorer is not None and self.explorer.state.mode == "pad":
-                self.pad_plot.figure = pad_figure(self.explorer.state.u, self.explorer.state.v)
-            self._draw_overlays()
-            self.kit.design_changed(design)
+                uv = (self.explorer.state.u, self.explorer.state.v)
+                self._put(self.pad_plot, "figure", uv, lambda: pad_figure(*uv))
+            if new_design:
+                self._draw_overlays()
+                self.kit.design_changed(design)
+            if final and self._frame_next:
+                self._frame_camera(view)
+            if final:
+                self._write_url_state(design)
+            drawn = self.page.body_sent() if final else None
         t4 = time.perf_counter()
         self.last_timing_ms = {
             "decode": 1000 * t_decode,
@@ -369,11 +439,104 @@ class StudioSession:
         if not final:
             self.previews += 1
             return
+        self.updates += 1
+        # Latest wins: while the page paints this body, newer slider positions replace each
+        # other in the worker; the next body sent is the latest one.
+        if drawn is not None and self.page.wait_drawn(drawn) and self.page.last_drawn_ms is not None:
+            self.last_timing_ms["page"] = self.page.last_drawn_ms
         self.timing.content = (
             "*updated in {total:.0f} ms (decode {decode:.0f}, compile and mesh {view:.0f}, "
-            "draw {draw:.0f})*".format(**self.last_timing_ms)
+            "draw {draw:.0f})".format(**self.last_timing_ms)
+            + (
+                f", painted in the page {self.last_timing_ms['page']:.0f} ms after it was sent*"
+                if "page" in self.last_timing_ms
+                else "*"
+            )
         )
-        self.updates += 1
+
+    def _put(self, handle: object, attr: str, key: object, make: object = None) -> None:
+        """Set ``handle.attr`` unless it already shows ``key`` (``make()`` builds the value
+        when given, else ``key`` is the value): unchanged panels cost the page nothing."""
+        k = (id(handle), attr)
+        old = self._gui_values.get(k, _UNSET)
+        if isinstance(key, np.ndarray) or isinstance(old, np.ndarray):
+            same = isinstance(old, np.ndarray) and np.array_equal(old, key)
+        else:
+            same = old == key
+        if old is not _UNSET and same:
+            return
+        self._gui_values[k] = key.copy() if isinstance(key, np.ndarray) else key
+        setattr(handle, attr, make() if callable(make) else key)
+
+    def _frame_camera(self, view: DesignView) -> None:
+        """Point the camera at the body's bounds from the usual three-quarter view, close
+        enough that the body fills the view (not the whole grid cube)."""
+        self._frame_next = False
+        lo, hi = (np.asarray(e, dtype=np.float64) for e in view.report.extent_m)
+        centre = (lo + hi) / 2
+        radius = max(float(np.linalg.norm(hi - lo)) / 2, MIN_FRAME_RADIUS_M)
+        distance = FRAME_MARGIN * radius / np.sin(np.deg2rad(CAMERA_FOV_DEG) / 2)
+        cam = self.client.camera
+        cam.look_at = tuple(centre)
+        cam.position = tuple(centre + distance * VIEW_DIRECTION)
+
+    # ----- the tab's state in its URL, and back after a reload or a studio restart ---------
+    def url_state(self, design: Design) -> dict[str, str]:
+        """What the URL keeps of the body on show: the walk (corners, mode, position)
+        and, for a design shown as it is or opened at corner A, the design itself."""
+        doc: dict[str, object] = {}
+        if self.explorer is not None:
+            s = self.explorer.state
+            doc["walk"] = {"corners": s.corners.tolist(), "mode": s.mode, "t": s.t, "u": s.u, "v": s.v}
+            if s.anchor is not None:
+                doc["anchor"] = json.loads(s.anchor.to_json())
+        if self.explorer is None or self.z is None:
+            doc["design"] = json.loads(design.to_json())
+        packed = base64.urlsafe_b64encode(zlib.compress(json.dumps(doc).encode(), 9)).decode()
+        return {"s": packed}
+
+    def _write_url_state(self, design: Design) -> None:
+        state = self.url_state(design)
+        if state["s"] != self._url_state:
+            self._url_state = state["s"]
+            self.page.set_url_state(state)
+
+    def _on_hello(self, query: str, reconnected: bool) -> None:
+        """The page says what its URL holds: come back to that body."""
+        packed = parse_qs(query.lstrip("?")).get("s", [""])[0]
+        if not packed:
+            return
+        try:
+            doc = json.loads(zlib.decompress(base64.urlsafe_b64decode(packed.encode()), bufsize=1 << 16))
+            walk = doc.get("walk")
+            design = Design.from_json(json.dumps(doc["design"])) if "design" in doc else None
+            anchor = Design.from_json(json.dumps(doc["anchor"])) if "anchor" in doc else None
+            state = None
+            if walk is not None and self.explorer is not None:
+                corners = np.stack([unit_genome(c) for c in walk["corners"]])
+                if corners.shape != (4, 32) or walk["mode"] not in ("slerp", "pad"):
+                    raise ValueError("bad walk")
+                state = WalkState(corners=corners, mode=walk["mode"], anchor=anchor)
+                state = replace(state, t=float(walk["t"]), u=float(walk["u"]), v=float(walk["v"]))
+        except (ValueError, KeyError, TypeError, zlib.error, DesignError):
+            self._notify("Could not restore this tab", "The page address holds no state it can read.")
+            return
+        title = "The studio server restarted" if reconnected else "Restored from the page address"
+        if state is not None and design is None:
+            with self.lock:
+                self.explorer.state = state
+                if state.mode == "slerp":
+                    self.explorer.set_t(state.t)
+                else:
+                    self.explorer.set_pad(state.u, state.v)
+            self._after_step()
+        elif design is not None:
+            self.worker.submit(lambda: self.show_design(design, source="The design this tab showed"))
+        else:
+            return
+        self.client.add_notification(
+            title, "This tab is back at the body it showed.", auto_close_seconds=10.0, color="blue"
+        )
 
     def _submit_overlays(self) -> None:
         def job() -> None:
@@ -381,6 +544,11 @@ class StudioSession:
                 self._draw_overlays()
 
         self.worker.submit(job)
+
+    def _apply_opacity(self) -> None:
+        """The inspector's part opacity, capped while the kinematic graph is shown."""
+        graph = bool(self.show_graph.value)
+        self.body.set_opacity(min(self.opacity.value, GRAPH_BODY_OPACITY) if graph else self.opacity.value)
 
     def _draw_overlays(self) -> None:
         """(Re)draw the toggled overlays of the body on show; remove the others."""
@@ -391,12 +559,15 @@ class StudioSession:
             h.remove()
         if self.show_voxels.value:
             self._overlays["voxels"] = draw_voxels(self.client.scene, self.service.compile(view.design))
+        # Lines cannot be drawn over the body in Viser: with the graph on, the parts turn
+        # translucent so the graph (itself fully opaque) is seen through them.
+        self._apply_opacity()
         if self.show_graph.value:
             self._overlays["graph"] = draw_graph(self.client.scene, view.graph)
 
     # ----- messages ----------------------------------------------------------------------
-    def _notify(self, title: str, body: str) -> None:
-        self.client.add_notification(title, body, auto_close_seconds=8.0, color="red")
+    def _notify(self, title: str, body: str, *, color: str = "red") -> None:
+        self.client.add_notification(title, body, auto_close_seconds=8.0, color=color)
 
     def _report_error(self, exc: BaseException) -> None:
         self._notify(type(exc).__name__, str(exc) or repr(exc))

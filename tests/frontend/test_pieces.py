@@ -14,6 +14,8 @@ from backend.service import DesignService, ServiceConfig
 from frontend.studio import (
     LatestWorker,
     axis_direction,
+    barcode_colours,
+    barcode_image,
     barcode_rows,
     design_parameters_md,
     design_summary_md,
@@ -22,6 +24,7 @@ from frontend.studio import (
     nudge,
     pose_about_hinge,
     snap,
+    step_change_md,
     surface_voxels,
     sweep_profile,
     walk_line_md,
@@ -146,7 +149,56 @@ def test_summary_and_parameter_panels_state_the_design():
     assert walk_line_md(bad) == "On show: topology `(8,)` · 8 joints · not valid: outside_grid"
     params = design_parameters_md(ok.design)
     assert params.count("\n| 0 | yes |") == 1 and "**Appendage 1** (spoke 1, 1 segments)" in params
-    assert "| 1 | lateral | 0° | 0° | 4.0 | 2.0 | 2.0 | 1.00 | 0° |" in params
+    assert "| 1 | lateral | 0° | 0° | 4.0 | 2.0 | 2.0 |" in params  # segment shape
+    assert "| 1 | 1.00 | 0° |" in params  # and look: taper, twist ...
+    tables = [ln for ln in params.splitlines() if ln.startswith("|---")]
+    assert tables and max(ln.count("|") - 1 for ln in tables) <= 7  # fits the panel
+
+
+def test_step_change_calls_out_a_replaced_body():
+    svc = DesignService(ServiceConfig(resolution=32))
+    two = svc.view(design([[segment(), segment()], [segment()]]))
+    same = svc.view(design([[segment(), segment()], [segment(width_m=0.021)]]))
+    three = svc.view(design([[segment(), segment()], [segment()], [segment()]]))
+    assert step_change_md(two, same) == ""
+    note = step_change_md(two, three)
+    assert note.startswith("⚠ **This step replaced the body**") and "`(2, 1)` → `(2, 1, 1)`" in note
+    big = dict(length_m=0.06, width_m=0.03, depth_m=0.03)
+    fat = svc.view(design([[segment(**big), segment(**big)], [segment(**big)]]))
+    dv = fat.report.volume_m3 / two.report.volume_m3 - 1
+    assert dv > 0.25 and f"volume {100 * dv:+.0f} %" in step_change_md(two, fat)
+
+
+def test_barcode_image_is_the_rows_coloured_cell_by_cell():
+    z = np.zeros(32)
+    z[0], z[5], z[31] = 0.5, -0.25, 2.0  # darkest, mid, saturated
+    cells = barcode_colours(z)
+    assert cells.shape == (2, 32, 3) and cells.dtype == np.uint8
+    np.testing.assert_array_equal(cells[0, 0], [11, 26, 46])  # 0.5: near-black
+    np.testing.assert_array_equal(cells[1, 5], [107, 127, 153])  # 0.25: the middle stop
+    np.testing.assert_array_equal(cells[0, 31], [11, 26, 46])  # saturates past 0.5
+    np.testing.assert_array_equal(cells[1, 0], [255, 255, 255])  # nothing negative at dim 0
+    img = barcode_image(z, cell_w_px=4, cell_h_px=3, gap_px=1)
+    assert img.shape == (2 * 3 + 3, 32 * 4 + 33, 3)
+    np.testing.assert_array_equal(img[1 + 4, 1 + 5 * 5 + 2], [107, 127, 153])  # row 1, dim 5
+    np.testing.assert_array_equal(img[1, 2], [11, 26, 46])  # row 0, dim 0
+
+
+def test_display_mesh_keeps_the_shape_with_fewer_triangles():
+    import trimesh
+
+    from frontend.studio import display_mesh
+    from frontend.studio._body import DISPLAY_KEEP
+
+    m = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    v, f = display_mesh(np.asarray(m.vertices, np.float32), np.asarray(m.faces, np.uint32))
+    assert v.dtype == np.float32 and f.dtype == np.uint32
+    assert abs(len(f) / len(m.faces) - DISPLAY_KEEP) < 0.05
+    r = np.linalg.norm(v, axis=1)
+    assert np.all(np.abs(r - 0.05) < 0.002)  # every kept vertex still on the sphere
+    small = trimesh.creation.box(extents=(0.01,) * 3)
+    v2, f2 = display_mesh(np.asarray(small.vertices, np.float32), np.asarray(small.faces, np.uint32))
+    assert len(f2) == 12  # small parts are drawn as they are
 
 
 def test_latest_worker_drops_superseded_jobs():
