@@ -11,21 +11,23 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
-    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
     Field,
+    GetCoreSchemaHandler,
+    GetPydanticSchema,
     PlainSerializer,
     ValidationInfo,
     WithJsonSchema,
 )
+from pydantic_core import core_schema
 
 from backend.compiler import MIN_API_RESOLUTION, STUDIO_RESOLUTION, CompileReport, Reason
 from backend.design import MAX_JSON_BYTES, Design, DesignError
 from backend.genome import LATENT_DIM
 from backend.jobs import Job, JobState, Progress
-from backend.service import unit_genome
+from backend.service import Genome, unit_genome
 
 KitJobState = Literal[JobState, "rejected"]
 """A kit job's state: the job's, with ``done`` split into ``done`` (built) and ``rejected``
@@ -47,10 +49,20 @@ def _genome(z: list[float], info: ValidationInfo) -> np.ndarray:
     return unit_genome(z, name=info.field_name or "genome")
 
 
+def _genome_schema(_source: Any, _handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
+    # Strict numbers (JSON true or "0.5" are not), checked once into the engine's Genome.
+    return core_schema.with_info_after_validator_function(
+        _genome,
+        core_schema.list_schema(core_schema.float_schema(strict=True)),
+        serialization=core_schema.plain_serializer_function_ser_schema(
+            lambda z: [float(v) for v in np.asarray(z)], return_schema=core_schema.list_schema()
+        ),
+    )
+
+
 GenomeVector = Annotated[
-    list[float],
-    AfterValidator(_genome),
-    PlainSerializer(lambda z: [float(v) for v in np.asarray(z)], return_type=list[float]),
+    Genome,
+    GetPydanticSchema(_genome_schema),
     WithJsonSchema(
         {"type": "array", "items": {"type": "number"}, "minItems": LATENT_DIM, "maxItems": LATENT_DIM}
     ),

@@ -59,7 +59,11 @@ def build_kit_job(ctx: JobContext, params: Mapping[str, Any]) -> dict[str, objec
     if kit.rejected:
         return {"rejected": True, "reasons": [r.to_dict() for r in kit_reasons(kit)], "zip": None}
     data = kit.to_zip_bytes()
-    atomic_write(ctx.run_dir / KIT_ZIP, lambda tmp: tmp.write_bytes(data))
+
+    def write(tmp: Path) -> None:
+        tmp.write_bytes(data)
+
+    atomic_write(ctx.run_dir / KIT_ZIP, write)
     return {"rejected": False, "reasons": [], "zip": KIT_ZIP, "zip_bytes": len(data)}
 
 

@@ -11,10 +11,11 @@ API's messages, the studio's text field); the engine trusts a :class:`Genome`.
 
 from __future__ import annotations
 
+import functools
 import threading
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeGuard
 
 import numpy as np
 
@@ -57,7 +58,11 @@ def unit_genome(z: object, *, name: str = "genome") -> Genome:
     return out
 
 
-def _is_checked(z: object) -> bool:
+def _same(design: Design) -> Design:
+    return design
+
+
+def _is_checked(z: object) -> TypeGuard[Genome]:
     """A read-only float64 (32,) unit vector: what :func:`unit_genome` returns."""
     return (
         isinstance(z, np.ndarray)
@@ -132,7 +137,7 @@ class DesignService:
         self._model_lock = threading.Lock()  # torch modules are not re-entrant across threads
         self._prefetch = Prefetcher(
             self._decode_batch,
-            lambda z, masking: self.view(self.decode(z, geometric_masking=masking)) and None,
+            self._prefetch_view,
             batch=self.config.prefetch_batch,
         )
 
@@ -250,6 +255,10 @@ class DesignService:
         """Block until the prefetcher has nothing left to do; False on timeout."""
         return self._prefetch.wait_idle(timeout_s)
 
+    def _prefetch_view(self, z: Genome, geometric_masking: bool) -> None:
+        """The prefetcher's work after a batch decode: the view of one genome's design."""
+        self.view(self.decode(z, geometric_masking=geometric_masking))
+
     def _decode_batch(self, zs: list[Genome], geometric_masking: bool) -> None:
         """Decode several genomes in one batch into the cache (the prefetcher's step)."""
         model = self._require_genome()
@@ -259,7 +268,7 @@ class DesignService:
         with self._model_lock:
             designs = model.decode(np.stack(todo), geometric_masking=geometric_masking, greedy=True)
         for z, d in zip(todo, designs, strict=True):
-            self._decoded.get_or_make((z.tobytes(), geometric_masking), lambda d=d: d)
+            self._decoded.get_or_make((z.tobytes(), geometric_masking), functools.partial(_same, d))
 
     def encode(self, design: Design) -> Genome:
         """The genome (32,) of ``design`` on S³¹ (memoised)."""

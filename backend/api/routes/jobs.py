@@ -40,7 +40,8 @@ def list_jobs(
 ) -> JobListResponse:
     """Jobs, newest first (optionally of one state or kind), and the count per state."""
     listed = jobs.list(state=state, kind=kind, limit=limit)
-    return JobListResponse(jobs=[JobMsg.of(j) for j in listed], counts=jobs.counts())
+    counts = {str(state): n for state, n in jobs.counts().items()}
+    return JobListResponse(jobs=[JobMsg.of(j) for j in listed], counts=counts)
 
 
 @router.get("/{job_id}", response_model=JobMsg)
