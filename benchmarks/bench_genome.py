@@ -2,6 +2,9 @@
 
     python benchmarks/bench_genome.py [--profile cpu] [--steps 12] [--warmup 4] [--checkpoint P]
 
+The last rows time batch-1 greedy decoding with geometric masking by the old engine
+(torch steps) and the new one (numpy steps) side by side, on the same genomes.
+
 Training is timed on 256 sampled designs (voxelised here, no dataset needed) after
 ``--warmup`` steps, for three autocast variants (all fp32; bf16 decoder with fp32
 encoder, the cpu default; bf16 everywhere). Encode/decode latency
@@ -23,7 +26,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from backend.design import sample_designs  # noqa: E402
-from backend.genome import GenomeModel, get_config  # noqa: E402
+from backend.genome import GenomeModel, get_config, random_genome  # noqa: E402
 from backend.genome._batch import collate  # noqa: E402
 from backend.genome._data import DesignSet  # noqa: E402
 from backend.genome._net import GenomeNet  # noqa: E402
@@ -70,6 +73,36 @@ def latency(fn, n_designs: int, repeats: int) -> float:
     return (time.perf_counter() - t0) / repeats / n_designs * 1000.0
 
 
+def decode_engines(model: GenomeModel, designs: list, n_random: int) -> list[tuple[str, str]]:
+    """Batch-1 greedy decode with geometric masking, old (torch steps) and new (numpy steps)
+    side by side on the same genomes, interleaved so both see the same load: p50 and p90 of
+    wall time and of this process's CPU time (the CPU time is what another user's load
+    leaves alone), and whether both engines gave the same tokens."""
+    z = np.concatenate([model.encode(designs), random_genome(np.random.default_rng(17), n_random)])
+    times: dict[str, list[tuple[float, float]]] = {"torch": [], "numpy": []}
+    toks: dict[str, list[np.ndarray]] = {"torch": [], "numpy": []}
+    model.decode_tokens(z[:1], engine="numpy")  # weights copied once, before timing
+    for row in z:
+        for engine in ("torch", "numpy"):
+            w0, c0 = time.perf_counter(), time.process_time()
+            toks[engine].append(model.decode_tokens(row[None], engine=engine))
+            times[engine].append((time.perf_counter() - w0, time.process_time() - c0))
+    same = all((a == b).all() for a, b in zip(toks["torch"], toks["numpy"], strict=True))
+    out = []
+    for engine, label in (("torch", "old: torch steps"), ("numpy", "new: numpy steps")):
+        t = np.array(times[engine]) * 1000.0
+        out.append(
+            (
+                f"decode batch 1, geometric masking, {label} ({len(z)} genomes)",
+                f"wall p50 {np.median(t[:, 0]):.0f} / p90 {np.percentile(t[:, 0], 90):.0f} ms, "
+                f"CPU p50 {np.median(t[:, 1]):.0f} ms",
+            )
+        )
+    ratio = np.median(np.array(times["torch"])[:, 1]) / np.median(np.array(times["numpy"])[:, 1])
+    out.append(("decode batch 1: same tokens, CPU speed-up", f"{same}, {ratio:.2f}x"))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default="cpu")
@@ -77,6 +110,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=4)
     ap.add_argument("--checkpoint", default=None)
     ap.add_argument("--skip-train", action="store_true")
+    ap.add_argument("--n-decode", type=int, default=12, help="random genomes for the engine comparison")
     args = ap.parse_args()
     torch.set_num_threads(2)
     cfg = get_config(args.profile)
@@ -109,6 +143,7 @@ def main() -> None:
                     f"{ms:.1f}",
                 )
             )
+    rows += decode_engines(model, designs[:8], n_random=args.n_decode)
     w = max(len(r[0]) for r in rows)
     print(f"genome model, profile {args.profile} ({model.source})")
     print(f"{'measure'.ljust(w)} | value")

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import torch
@@ -21,6 +22,7 @@ from backend.genome._checkpoint import SHIPPED_MODEL, read
 from backend.genome._config import GenomeConfig
 from backend.genome._data import DesignSet
 from backend.genome._decoder import Decoder
+from backend.genome._fast_step import FastStepper
 from backend.genome._grammar import GrammarBatch
 from backend.genome._net import GenomeNet
 from backend.genome._sphere import check_genomes, project_to_sphere
@@ -37,6 +39,7 @@ def generate(
     generator: torch.Generator | None = None,
     temperature: float = 1.0,
     topology: np.ndarray | None = None,
+    stepper: FastStepper | None = None,
 ) -> np.ndarray:
     """Grammar-masked autoregressive decoding with a KV cache: (B, D) → tokens (B, MAX_LEN).
 
@@ -44,9 +47,15 @@ def generate(
     and the ``topology`` plan (B, 5) if given), so each row decodes to a design. Rows that
     have ended are dropped from the cache. Greedy takes the most likely legal token;
     otherwise tokens are sampled from the masked softmax at ``temperature``.
+    ``stepper`` (greedy only): run the decoder's steps in numpy (:class:`FastStepper`,
+    the same function with less per-call overhead; small batches).
     """
     b = z.shape[0]
     g = GrammarBatch(b, geometric=geometric, topology=topology)
+    if stepper is not None:
+        if not greedy:
+            raise ValueError("the numpy stepper decodes greedily only")
+        return _generate_numpy(stepper, z.numpy(), g)
     cache = decoder.start(z)
     live = torch.arange(b)  # rows held in the cache
     logits = decoder.step(cache, torch.full((b,), BOS, dtype=torch.long))
@@ -71,6 +80,31 @@ def generate(
     return g.tokens.copy()
 
 
+def _generate_numpy(stepper: FastStepper, z: np.ndarray, g: GrammarBatch) -> np.ndarray:
+    """:func:`generate`'s greedy loop with the numpy stepper (same picks: masked argmax)."""
+    b = len(z)
+    stepper.start(z)
+    live = np.arange(b)
+    logits = stepper.step(np.full(b, BOS, dtype=np.int64))
+    tok = np.full(b, PAD, dtype=np.int64)
+    while not g.finished:
+        allowed = g.allowed()
+        pick = np.where(allowed[live], logits, -np.inf).argmax(-1)
+        tok[:] = PAD
+        tok[live] = pick
+        g.step(tok)
+        if g.finished or g.position >= MAX_LEN:
+            break
+        still = ~g.done[live]
+        if not still.all():
+            stepper.keep(np.flatnonzero(still))
+            live, pick = live[still], pick[still]
+        logits = stepper.step(pick)
+    return g.tokens.copy()
+
+
+NUMPY_DECODE_BATCH = 16
+"""Greedy batches up to this size run the decoder's steps in numpy (``engine="auto"``)."""
 SMALL_DECODE_BATCH = 4
 """Batches up to this size decode on one thread: each step is ~50 tiny ops, where a second
 thread costs more in hand-offs than it saves (batch 1, shipped model, quiet 2-core machine:
@@ -98,6 +132,12 @@ class GenomeModel:
     @property
     def config(self) -> GenomeConfig:
         return self.net.cfg
+
+    def _stepper(self) -> FastStepper:
+        """The decoder's numpy twin (weights copied once, on first use)."""
+        if getattr(self, "_fast", None) is None:
+            self._fast = FastStepper(self.net.decoder)
+        return self._fast
 
     @property
     def latent_dim(self) -> int:
@@ -165,14 +205,23 @@ class GenomeModel:
         batch_size: int = 64,
         temperature: float = 1.0,
         plan_topology: bool = False,
+        engine: Literal["auto", "torch", "numpy"] = "auto",
     ) -> np.ndarray:
         """Token sequences (N, MAX_LEN) of genomes ``z`` (N, 32) or (32,).
+
+        ``engine``: who runs the decoder's steps. ``numpy`` (:class:`FastStepper`, greedy
+        only) has less overhead per call, ``torch`` is faster on large batches; ``auto``
+        takes numpy for greedy batches of up to ``NUMPY_DECODE_BATCH`` rows.
 
         ``plan_topology``: for a model with a topology head, the head fixes each genome's
         topology and the decoder writes the body to it. Off by default: the decoder's own
         control tokens measured better (shipped model, first 500 test designs: same
         topology 0.73 by the decoder against 0.64 planned); the head's value is in
         training, where it sharpens the topology in z."""
+        if engine not in ("auto", "torch", "numpy"):
+            raise ValueError(f"engine must be auto, torch or numpy, got {engine!r}")
+        if engine == "numpy" and not greedy:
+            raise ValueError("the numpy engine decodes greedily only")
         a = self._genome_rows(z)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         if not greedy and gen is None:
@@ -182,6 +231,7 @@ class GenomeModel:
         parts = []
         for s in range(0, len(zt), batch_size):
             rows = zt[s : s + batch_size]
+            numpy = engine == "numpy" or (engine == "auto" and greedy and len(rows) <= NUMPY_DECODE_BATCH)
             with _threads(1 if len(rows) <= SMALL_DECODE_BATCH else torch.get_num_threads()):
                 plan = head.plan(rows) if plan_topology and head is not None else None
                 parts.append(
@@ -193,6 +243,7 @@ class GenomeModel:
                         generator=gen,
                         temperature=temperature,
                         topology=plan,
+                        stepper=self._stepper() if numpy else None,
                     )
                 )
         return np.concatenate(parts)

@@ -1,0 +1,155 @@
+"""A numpy twin of :meth:`Decoder.step` for small batches: the same function, less overhead.
+
+At batch 1 the decoder's step is ~60 tiny torch calls (3 layers of LayerNorm, fused QKV,
+attention to the cache and to the 8 memory vectors, feed-forward) and each costs a
+dispatch of several microseconds, more than its arithmetic: the step is overhead-bound.
+Here the weights are copied once into contiguous float32 arrays (transposed for ``x @ W``)
+and a step is the same arithmetic in numpy: the same op order, float32 throughout, exact
+GELU (``erf``). Float32 sums in another order can differ in the last bits, so the picks
+are compared with the torch decoder's token for token in ``tests/genome/test_fast_step.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import erf
+
+from backend.genome._decoder import Decoder
+from backend.genome._tokens import MAX_LEN
+
+
+def _w(linear) -> tuple[np.ndarray, np.ndarray]:
+    """A torch Linear → (W.T contiguous (in, out), bias (out,)) float32."""
+    return (
+        np.ascontiguousarray(linear.weight.detach().float().numpy().T),
+        linear.bias.detach().float().numpy().copy(),
+    )
+
+
+_sum = np.add.reduce
+
+
+def _ln(x: np.ndarray, w: np.ndarray, b: np.ndarray, eps: np.float32) -> np.ndarray:
+    """LayerNorm over the last axis (biased variance, as torch)."""
+    n = np.float32(x.shape[-1])
+    xc = x - _sum(x, axis=-1, keepdims=True) / n
+    var = _sum(xc * xc, axis=-1, keepdims=True) / n
+    return xc / np.sqrt(var + eps) * w + b
+
+
+class FastStepper:
+    """Cached one-position decoding in numpy, from a (trained, eval-mode) :class:`Decoder`.
+
+    ``start(z)`` with z (B, latent) float32, then ``step(tokens (B,) int64) → logits (B, V)``
+    float32 at the next position, and ``keep(rows)`` to drop finished rows.
+    """
+
+    def __init__(self, decoder: Decoder) -> None:
+        cfg = decoder.cfg
+        self.d, self.h = cfg.width, cfg.heads
+        self.dh = self.d // self.h
+        self.m = cfg.memory
+        self.scale = np.float32(1.0 / np.sqrt(self.dh))
+        self.mem_w = _w(decoder.memory)
+        self.tok = decoder.tok.weight.detach().float().numpy().copy()
+        self.pos = decoder.pos.weight.detach().float().numpy().copy()
+        self.layers = []
+        for layer in decoder.layers:
+            self.layers.append(
+                {
+                    "ln": [
+                        (
+                            n.weight.detach().float().numpy().copy(),
+                            n.bias.detach().float().numpy().copy(),
+                            np.float32(n.eps),
+                        )
+                        for n in (layer.ln1, layer.ln2, layer.ln3)
+                    ],
+                    "qkv": _w(layer.qkv),
+                    "proj": _w(layer.proj),
+                    "q_mem": _w(layer.q_mem),
+                    "kv_mem": _w(layer.kv_mem),
+                    "proj_mem": _w(layer.proj_mem),
+                    "ff1": _w(layer.ff[0]),
+                    "ff2": _w(layer.ff[2]),
+                }
+            )
+        ln = decoder.ln
+        self.ln_out = (
+            ln.weight.detach().float().numpy().copy(),
+            ln.bias.detach().float().numpy().copy(),
+            np.float32(ln.eps),
+        )
+        self.head = _w(decoder.head)
+
+    def start(self, z: np.ndarray) -> None:
+        """Reset the cache for genomes ``z`` (B, latent) and precompute the memory keys/values."""
+        z = np.asarray(z, dtype=np.float32)
+        b = len(z)
+        mem = (z @ self.mem_w[0] + self.mem_w[1]).reshape(b, self.m, self.d)
+        # Attention to the memory is linear up to its softmax, and the memory is fixed for
+        # a genome: fold q_mem into the keys and proj_mem into the values once, so a step
+        # is LN → one matmul → softmax per head → one matmul.
+        self.mem_scores, self.mem_out = [], []
+        h, dh, m, d = self.h, self.dh, self.m, self.d
+        for L in self.layers:
+            kv = mem @ L["kv_mem"][0] + L["kv_mem"][1]
+            k = kv[..., :d].reshape(b, m, h, dh)  # heads split as torch's view(b, t, h, dh)
+            v = kv[..., d:].reshape(b, m, h, dh)
+            wq, bq = L["q_mem"]
+            # scores[b, h, j] = ((x Wq + bq)_h · k[b, j, h]) / √dh
+            a_mat = np.einsum("ihe,bjhe->bihj", wq.reshape(d, h, dh), k) * self.scale  # (B, d, H, M)
+            a_bias = np.einsum("he,bjhe->bhj", bq.reshape(h, dh), k) * self.scale  # (B, H, M)
+            wp, bp = L["proj_mem"]
+            # out = Σ_h Σ_j p[b, h, j] (v[b, j, h] Wp[h's rows]) + bp
+            vw = np.einsum("bjhe,heo->bhjo", v, wp.reshape(h, dh, d))  # (B, H, M, d)
+            self.mem_scores.append(
+                (np.ascontiguousarray(a_mat.reshape(b, d, h * m)), a_bias.reshape(b, h * m))
+            )
+            self.mem_out.append((np.ascontiguousarray(vw.reshape(b, h * m, d)), bp))
+        self.k = [np.zeros((b, self.h, MAX_LEN, self.dh), np.float32) for _ in self.layers]
+        self.v = [np.zeros((b, self.h, MAX_LEN, self.dh), np.float32) for _ in self.layers]
+        self.length = 0
+
+    def _attend(self, q: np.ndarray, k: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """q (B, H, 1, dh), k/v (B, H, T, dh) → (B, H*dh): softmax(q kᵀ / √dh) v."""
+        s = np.matmul(q, k.transpose(0, 1, 3, 2)) * self.scale  # (B, H, 1, T)
+        e = np.exp(s - s.max(-1, keepdims=True))
+        a = np.matmul(e / _sum(e, axis=-1, keepdims=True), v)  # (B, H, 1, dh)
+        return a.reshape(len(q), self.d)
+
+    def step(self, tokens: np.ndarray) -> np.ndarray:
+        """Feed ``tokens`` (B,) at the next position → logits (B, V) float32."""
+        t = self.length
+        if t >= MAX_LEN:
+            raise ValueError(f"cache is full ({MAX_LEN} positions)")
+        b = len(tokens)
+        x = self.tok[tokens] + self.pos[t]
+        for i, L in enumerate(self.layers):
+            (w1, b1, e1), (w2, b2, e2), (w3, b3, e3) = L["ln"]
+            qkv = _ln(x, w1, b1, e1) @ L["qkv"][0] + L["qkv"][1]
+            q = qkv[:, : self.d].reshape(b, self.h, 1, self.dh)
+            self.k[i][:, :, t] = qkv[:, self.d : 2 * self.d].reshape(b, self.h, self.dh)
+            self.v[i][:, :, t] = qkv[:, 2 * self.d :].reshape(b, self.h, self.dh)
+            a = self._attend(q, self.k[i][:, :, : t + 1], self.v[i][:, :, : t + 1])
+            x = x + (a @ L["proj"][0] + L["proj"][1])
+            a_mat, a_bias = self.mem_scores[i]
+            sm = (np.matmul(_ln(x, w2, b2, e2)[:, None, :], a_mat)[:, 0] + a_bias).reshape(b, self.h, self.m)
+            em = np.exp(sm - sm.max(-1, keepdims=True))
+            pm = (em / _sum(em, axis=-1, keepdims=True)).reshape(b, 1, self.h * self.m)
+            vw, bp = self.mem_out[i]
+            x = x + (np.matmul(pm, vw)[:, 0] + bp)
+            hdn = _ln(x, w3, b3, e3) @ L["ff1"][0] + L["ff1"][1]
+            hdn = hdn * np.float32(0.5) * (np.float32(1.0) + erf(hdn * np.float32(1 / np.sqrt(2.0))))
+            x = x + (hdn @ L["ff2"][0] + L["ff2"][1])
+        self.length = t + 1
+        w, bb, e = self.ln_out
+        return _ln(x, w, bb, e) @ self.head[0] + self.head[1]
+
+    def keep(self, rows: np.ndarray) -> None:
+        """Keep only the cache rows ``rows`` (indices)."""
+        for lst in (self.k, self.v):
+            for i, a in enumerate(lst):
+                lst[i] = a[rows]
+        self.mem_scores = [(a[rows], c[rows]) for a, c in self.mem_scores]
+        self.mem_out = [(a[rows], c) for a, c in self.mem_out]
