@@ -24,7 +24,7 @@ from backend.api._docs import mount_docs
 from backend.api._errors import one_line
 from backend.api._guard import TOKEN_HEADER, Guard
 from backend.api._messages import MAX_REQUEST_BYTES, ErrorResponse
-from backend.api.routes import designs, gallery, genomes, health, jobs, kits
+from backend.api.routes import designs, gallery, genomes, health, jobs, kits, runs
 from backend.jobs import InvalidJobId, JobConflict, UnknownJob
 from backend.service import DesignService, FabricationUnavailableError, GenomeUnavailableError
 
@@ -34,6 +34,7 @@ ROUTERS: tuple[APIRouter, ...] = (
     designs.router,
     kits.router,
     jobs.router,
+    runs.router,
     gallery.router,
 )
 """Every resource's router, mounted in this order (add a new resource's module here)."""
