@@ -4,6 +4,8 @@ from backend.compiler._compile import ALL_CODES as ALL_CODES
 from backend.compiler._compile import GEOMETRIC_CODES as GEOMETRIC_CODES
 from backend.compiler._compile import CompiledDesign as CompiledDesign
 from backend.compiler._compile import compile_design as compile_design
+from backend.compiler._connectivity import CONNECTIVITY_CODES as CONNECTIVITY_CODES
+from backend.compiler._connectivity import count_pieces as count_pieces
 from backend.compiler._graph import KinematicGraph as KinematicGraph
 from backend.compiler._graph import build_graph as build_graph
 from backend.compiler._grid import DEFAULT_RESOLUTION as DEFAULT_RESOLUTION

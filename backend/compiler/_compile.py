@@ -18,8 +18,11 @@ Validity reasons, each with a stable ``code``:
 - ``appendage_root_intersection``: a segment enters the root away from its own mount
   (farther than its spoke-tip radius + its own cross-section from the spoke tip).
 - ``self_intersection``: two segments of one appendage that are not neighbours share a voxel.
+- ``body_disconnected``, ``part_disconnected``: the body, or one part's own solid, is not
+  one face-connected piece of voxels (``_connectivity.py``; judged on grids of 5 mm
+  voxels or finer, the validity resolution's).
 
-``geometric_valid`` is the paper's check (the first two); ``valid`` needs all four.
+``geometric_valid`` is the paper's check (the first two); ``valid`` needs all of them.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from backend.compiler._connectivity import CONNECTIVITY_CODES, checks_connectivity, connectivity_reasons
 from backend.compiler._graph import KinematicGraph, build_graph
 from backend.compiler._grid import GridSpec
 from backend.compiler._parts import SPOKE_TIP_RADIUS_FRACTION, Part, build_parts
@@ -39,7 +43,7 @@ from backend.design import Design
 
 GEOMETRIC_CODES = ("outside_grid", "appendage_overlap")
 """Reason codes of the paper's geometric validity check."""
-ALL_CODES = GEOMETRIC_CODES + ("appendage_root_intersection", "self_intersection")
+ALL_CODES = GEOMETRIC_CODES + ("appendage_root_intersection", "self_intersection") + CONNECTIVITY_CODES
 """Every reason code the compiler can report."""
 
 
@@ -126,6 +130,7 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
     self_hits: set[tuple[str, str]] = set()
     seg_start = {p.appendage: p.part_id for p in reversed(parts) if p.kind == "segment"}
     windows: list[tuple[Part, tuple[slice, ...]]] = []
+    solids: list[tuple[Part, np.ndarray]] = []
     lo_all, hi_all = np.full(3, R), np.full(3, -1)
 
     for p in parts:
@@ -149,6 +154,7 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
             continue
         win = tuple(slice(a, c) for a, c in zip(clo, chi, strict=True))
         windows.append((p, win))
+        solids.append((p, occ))
         for d in range(3):
             hit = np.flatnonzero(occ.any(axis=tuple(e for e in range(3) if e != d)))
             lo_all[d] = min(lo_all[d], clo[d] + hit[0])
@@ -209,6 +215,8 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
         )
     for a, b in sorted(self_hits):
         reasons.append(Reason("self_intersection", f"{a} and {b} of one appendage intersect", (a, b)))
+    if checks_connectivity(grid):
+        reasons.extend(connectivity_reasons(labels, parts, solids))
 
     channels = np.full((2, R, R, R), -1.0, dtype=np.float32)
     for p, win in windows:
