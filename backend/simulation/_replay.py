@@ -227,8 +227,10 @@ def scene_commands(rec: Recording, *, fps: float | None = None) -> list[bytes]:
         send(SetTransform(_T(rec.body_pos[0, b], rec.body_quat[0, b]), root.append(f"body{b}")))
     # Aim the camera at the scene: meshcat's camera looks at the origin of /Cameras/default,
     # from a position given in three.js's y-up frame under .../rotated.
-    look_at = np.asarray(model.stat.center, dtype=np.float64)
-    r = float(model.stat.extent) or 0.3
+    # Frame the bodies (robot and object), not the model's extent, which the floor dominates.
+    bodies = rec.body_pos[0, 1:] if model.nbody > 1 else np.zeros((1, 3))
+    look_at = bodies.mean(axis=0)
+    r = max(0.12, 2.5 * float(np.linalg.norm(bodies - look_at, axis=1).max()))
     send(SetTransform(_T(look_at, np.array([1.0, 0, 0, 0])), MPath(("Cameras", "default"))))
     camera = MPath(("Cameras", "default", "rotated", "<object>"))
     send(SetProperty("position", [1.4 * r, 1.0 * r, 1.4 * r], camera))
