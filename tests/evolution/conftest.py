@@ -40,3 +40,19 @@ def flaky_objective() -> str:
         obj = Objective("test-flaky", "screen", "test objective that raises on odd joint counts", 0.0, _flaky)
         register_objective(obj)
         return obj.key
+
+
+def _length(design, tier, seed, params) -> Outcome:
+    """Total appendage length, no fit check: an objective cheap enough for loop tests."""
+    return Outcome(design.appendage_length_m, "ok", 1.0)
+
+
+@pytest.fixture(scope="session")
+def cheap_objective() -> str:
+    """A registered objective that costs microseconds (in-process executors only)."""
+    try:
+        return get_objective("test-length/screen").key
+    except ValueError:
+        obj = Objective("test-length", "screen", "test objective: total appendage length", 0.0, _length)
+        register_objective(obj)
+        return obj.key

@@ -99,6 +99,7 @@ def test_kill_during_checkpoint_write_then_resume(tmp_path, reference) -> None:
     assert _keys(run_dir) == reference
 
 
+@pytest.mark.slow
 def test_kill_at_random_points_then_resume(tmp_path, reference) -> None:
     store, run_dir = tmp_path / "jobs.sqlite", tmp_path / "run"
     rng = random.Random(os.getpid())

@@ -16,29 +16,20 @@ def _keys(run: EvolutionRun) -> list[tuple]:
     return [e.result_key() for e in run.store.iter_all()]
 
 
-def _stop_after(n: int):
-    """A should_stop that says stop on its n-th call (the loop asks after every evaluation)."""
-    calls = [0]
-
-    def stop() -> bool:
-        calls[0] += 1
-        return calls[0] > n
-
-    return stop
-
-
 RAW = RunConfig(objective="reach/screen", method="raw-cma", generations=3, population=4, seed=3)
 
 
-def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path) -> None:
-    ref = EvolutionRun.create(tmp_path / "ref", RAW)
+@pytest.mark.parametrize("method", ["raw-cma", "random-sampler"])
+def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path, cheap_objective, method) -> None:
+    cfg = RAW.replace(objective=cheap_objective, method=method)
+    ref = EvolutionRun.create(tmp_path / "ref", cfg)
     assert ref.run(ThreadExecutor(1)) == "finished"
     expected = _keys(ref)
     assert len(expected) == 12 and [k[:2] for k in expected] == [(g, i) for g in range(3) for i in range(4)]
-    for n in (2, 5, 9):  # mid-generation, and after a generation's tell
+    for n in (1, 3, 5, 7):  # mid-generation, or between generations when a whole one is quick
         d = tmp_path / f"r{n}"
-        a = EvolutionRun.create(d, RAW)
-        assert a.run(ThreadExecutor(1), should_stop=_stop_after(n)) == "stopped"
+        a = EvolutionRun.create(d, cfg)
+        assert a.run(ThreadExecutor(1), should_stop=lambda a=a, n=n: a.store.count() >= n) == "stopped"
         stored = a.store.count()
         a.close()
         # The global RNG is disturbed in between, as another run in this process would.
@@ -52,10 +43,11 @@ def test_stopped_and_resumed_run_equals_uninterrupted(tmp_path) -> None:
     assert all(s.best_so_far == max(t.best for t in gens[: s.generation + 1]) for s in gens)
 
 
-def test_resume_does_not_recompute_stored_evaluations(tmp_path) -> None:
-    run = EvolutionRun.create(tmp_path / "r", RAW)
-    run.run(ThreadExecutor(1), should_stop=_stop_after(3))
+def test_resume_does_not_recompute_stored_evaluations(tmp_path, cheap_objective) -> None:
+    run = EvolutionRun.create(tmp_path / "r", RAW.replace(objective=cheap_objective))
+    assert run.run(ThreadExecutor(1), should_stop=lambda: run.store.count() >= 3) == "stopped"
     first = {(e.generation, e.index): e.worker for e in run.store.iter_all()}
+    assert 3 <= len(first) < 12
     run.close()
     calls = []
 
@@ -123,3 +115,22 @@ def test_a_dir_with_another_config_is_refused(tmp_path) -> None:
         EvolutionRun.create(tmp_path / "x", RAW.replace(seed=4))
     with pytest.raises(ConfigError, match="not an evolution run"):
         EvolutionRun.open(tmp_path / "nothing")
+
+
+@pytest.mark.slow
+def test_latent_run_resumes_bit_identically(tmp_path, tiny_model_file, cheap_objective) -> None:
+    # Decoding with the tiny random model takes seconds per genome on a loaded machine.
+    cfg = RunConfig(
+        objective=cheap_objective, genome=str(tiny_model_file), generations=2, population=2, seed=2
+    )
+    ref = EvolutionRun.create(tmp_path / "ref", cfg)
+    ref.run(ThreadExecutor(1))
+    a = EvolutionRun.create(tmp_path / "a", cfg)
+    assert a.run(ThreadExecutor(1), should_stop=lambda: a.store.count() >= 1) == "stopped"
+    a.close()
+    b = EvolutionRun.open(tmp_path / "a")
+    b.run(ThreadExecutor(1))
+    assert _keys(b) == _keys(ref) and len(_keys(ref)) == 4
+    for e in b.store.iter_all():  # genomes are the projected samples: unit vectors
+        assert abs(np.linalg.norm(e.genome) - 1.0) < 1e-9
+        assert np.allclose(np.asarray(e.genome), np.asarray(e.vector) / np.linalg.norm(e.vector))
