@@ -9,7 +9,7 @@ STAMP   := $(VENV)/.installed
 WHEELS  := $(wildcard /opt/wheels)
 PIPOPTS := $(if $(WHEELS),--find-links $(WHEELS),)
 
-.PHONY: install studio test test-slow test-browser browser lint bench-compile bench-genome bench-jobs bench-kit bench-studio
+.PHONY: install studio test test-slow test-browser browser lint typecheck bench-compile bench-genome bench-jobs bench-kit bench-studio
 
 install: $(STAMP)
 
@@ -30,9 +30,13 @@ test: install
 test-slow: install
 	$(BIN)/python -m pytest -q -m slow || [ $$? -eq 5 ]
 
-lint: install
+lint: install typecheck
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# mypy over backend, frontend and app ([tool.mypy] in pyproject.toml).
+typecheck: install
+	$(BIN)/mypy
 
 bench-compile: install
 	$(BIN)/python benchmarks/bench_compile.py
