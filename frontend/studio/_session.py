@@ -27,6 +27,7 @@ from backend.service import DesignService, DesignView, GenomeUnavailableError, u
 from frontend.studio._barcode import barcode_image
 from frontend.studio._body import BodyView
 from frontend.studio._describe import design_parameters_md, design_summary_md, step_change_md, walk_line_md
+from frontend.studio._evolve import EvolvePanel
 from frontend.studio._explorer import PAD_STEP, T_STEP, Explorer, WalkState
 from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
@@ -44,6 +45,8 @@ VIEW_DIRECTION = np.array([0.62, -0.62, 0.48]) / np.linalg.norm([0.62, -0.62, 0.
 """From the body's centre toward the camera: a three-quarter view from the front right."""
 FRAME_MARGIN = 1.15
 """Camera distance over the distance at which the body's bounding sphere just fits."""
+PANEL_SHIFT = 0.45
+"""Aim point right of the body's centre, in body radii (the panel covers the right)."""
 MIN_FRAME_RADIUS_M = 0.04
 """Smallest radius framed (a tiny body is not zoomed in on past this)."""
 GRAPH_BODY_OPACITY = 0.3
@@ -92,6 +95,12 @@ class StudioSession:
         self.kit = KitView(self)
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
         self.page = PageLink(client, on_hello=self._on_hello)
+        self.evolve = EvolvePanel(
+            self.service.jobs,
+            open_design=self._open_from_run,
+            notify=self._notify,
+            send_file=lambda name, data: client.send_file_download(name, data, save_immediately=True),
+        )
         self._build_gui()
         client.camera.fov = float(np.deg2rad(CAMERA_FOV_DEG))
         client.camera.position = (0.62, -0.62, 0.48)  # the grid cube, until a body is framed
@@ -114,6 +123,8 @@ class StudioSession:
             self._build_inspect(gui)
         with tabs.add_tab("Kit", viser.Icon.PACKAGE):
             self.kit.build_gui(gui)
+        with tabs.add_tab("Evolve", viser.Icon.CHART_LINE):
+            self.evolve.build_gui(gui)
 
     def _build_explore(self, gui: viser.GuiApi) -> None:
         has = self.explorer is not None
@@ -380,6 +391,13 @@ class StudioSession:
             source += " (the design itself at corner A; its genome is A: move the slider to walk from it)"
         self._show(design, z=z, source=source, t_decode=0.0)
 
+    def _open_from_run(self, design: Design, source: str) -> None:
+        """A design from an evolution run: shown as it is (corner A with a model)."""
+        self.worker.submit(lambda: self.open_design(design, source=source))
+        self.client.add_notification(
+            "Opened", f"{source}. The Inspect and Kit tabs show it now.", auto_close_seconds=5.0, color="blue"
+        )
+
     def show_design(self, design: Design, *, source: str) -> None:
         """Show ``design`` as it is, with no genome."""
         self._frame_next = True
@@ -476,9 +494,13 @@ class StudioSession:
         centre = (lo + hi) / 2
         radius = max(float(np.linalg.norm(hi - lo)) / 2, MIN_FRAME_RADIUS_M)
         distance = FRAME_MARGIN * radius / np.sin(np.deg2rad(CAMERA_FOV_DEG) / 2)
+        # The side panel covers the right of the canvas: aim a little right of the body so
+        # it sits in the middle of what is left.
+        right = np.cross(-VIEW_DIRECTION, np.array([0.0, 0.0, 1.0]))
+        target = centre + PANEL_SHIFT * radius * right / np.linalg.norm(right)
         cam = self.client.camera
-        cam.look_at = tuple(centre)
-        cam.position = tuple(centre + distance * VIEW_DIRECTION)
+        cam.look_at = tuple(target)
+        cam.position = tuple(target + distance * VIEW_DIRECTION)
 
     # ----- the tab's state in its URL, and back after a reload or a studio restart ---------
     def url_state(self, design: Design) -> dict[str, str]:
@@ -575,5 +597,6 @@ class StudioSession:
     def close(self, *, wait: bool = False) -> None:
         """Stop this tab's worker and animation (``wait``: also a kit build in flight)."""
         self.worker.close()
+        self.evolve.close()
         self.service.cancel_prefetch(owner=self)
         self.kit.close(wait=wait)

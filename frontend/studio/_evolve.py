@@ -1,0 +1,534 @@
+"""The Evolve panel: launch evolution runs on the job queue, watch them live, browse them.
+
+A run is an ``evolution.run`` job in the service's job store (``backend.evolution._runs``),
+so closing the tab or restarting the studio loses nothing, and runs started from the CLI
+(``morpho evolve``) or the API (``POST /api/runs``) are listed too. The panel's interface to
+the rest of the tab is narrow: it gets the store, a function that opens a design in the tab
+(Inspect and Kit then show it) and one that tells the person something.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from backend.design import Design, DesignError
+from backend.jobs import Job, JobStore
+from frontend.studio._barcode import barcode_image
+
+POLL_S = 1.0
+"""Longest the panel waits for a run's events before it looks again."""
+RUNS_EVERY_S = 4.0
+"""How often the run list is read again (runs started elsewhere show up within this)."""
+RANKED = 8
+"""Bodies of a generation listed, best first."""
+STAGE_COLOURS = {
+    "ok": "#2b8a3e",
+    "drop": "#f08c00",
+    "pose": "#e8590c",
+    "motor_fit": "#c92a2a",
+    "compile": "#868e96",
+    "error": "#212529",
+}
+"""Rejection stages, best to worst (``backend.evolution.STAGE_ORDER`` reversed)."""
+STAGE_WORDS = {
+    "ok": "evaluated",
+    "drop": "dropped the object",
+    "pose": "no pose",
+    "motor_fit": "no motor fit",
+    "compile": "did not compile",
+    "error": "error",
+}
+EDUCATOR = {"objective": "reach/screen", "generations": 12, "population": 8, "executor": "thread"}
+"""The classroom run: the cheapest objective, small enough to watch live on a laptop in a
+few minutes (each evaluation is a decode and a 2 mm motor-fit check, about 0.5–2 s here
+depending on the load), each generation's best genome drawn as its barcode."""
+
+
+@dataclass(frozen=True)
+class RunView:
+    """What the panel shows of one run (read from the store, no GUI)."""
+
+    job: Job
+    summary: dict
+    stats: list
+    """``backend.evolution.GenerationStats`` per finished generation."""
+
+    @property
+    def id(self) -> str:
+        return self.job.id
+
+    def label(self) -> str:
+        s = self.summary
+        best = "–" if s["best_fitness"] is None else f"{s['best_fitness']:.3g}"
+        return (
+            f"{s['id'][:8]} · {s['objective']} · {s['state']} · "
+            f"gen {s['generations_done']}/{s['generations']} · best {best}"
+        )
+
+
+def seconds_left(stats: list, generations: int) -> float | None:
+    """Time left, from the mean wall time of the finished generations (None before one)."""
+    if not stats:
+        return None
+    per = float(np.mean([g.seconds for g in stats]))
+    return per * max(generations - len(stats), 0)
+
+
+def curve_figure(stats: list, *, title: str):
+    """Plotly figure: best, mean and median fitness per generation, and the best so far."""
+    import plotly.graph_objects as go
+
+    x = [g.generation + 1 for g in stats]
+    fig = go.Figure()
+    for name, ys, style in (
+        ("best so far", [g.best_so_far for g in stats], {"color": "#1f77b4", "width": 3}),
+        ("best", [g.best for g in stats], {"color": "#2ca02c"}),
+        ("mean", [g.mean for g in stats], {"color": "#ff7f0e", "dash": "dot"}),
+        ("median", [g.median for g in stats], {"color": "#d62728", "dash": "dash"}),
+    ):
+        fig.add_trace(go.Scatter(x=x, y=ys, name=name, mode="lines+markers", line=style, marker={"size": 5}))
+    fig.update_layout(
+        title={"text": title, "font": {"size": 12}},
+        margin={"l": 40, "r": 8, "t": 30, "b": 30},
+        legend={"orientation": "h", "y": -0.25, "font": {"size": 10}},
+        xaxis={"title": {"text": "generation"}, "dtick": max(1, len(x) // 8)},
+        yaxis={"title": {"text": "fitness"}},
+        plot_bgcolor="#ffffff",
+        paper_bgcolor="#ffffff",
+    )
+    return fig
+
+
+def stages_figure(stats: list):
+    """Plotly stacked bars: per generation, the share of bodies ending at each stage."""
+    import plotly.graph_objects as go
+
+    x = [g.generation + 1 for g in stats]
+    fig = go.Figure()
+    for stage in ("ok", "drop", "pose", "motor_fit", "compile", "error"):
+        ys = [float(g.stages.get(stage, 0.0)) for g in stats]
+        if any(ys):
+            fig.add_trace(go.Bar(x=x, y=ys, name=STAGE_WORDS[stage], marker_color=STAGE_COLOURS[stage]))
+    fig.update_layout(
+        barmode="stack",
+        margin={"l": 40, "r": 8, "t": 8, "b": 30},
+        legend={"orientation": "h", "y": -0.3, "font": {"size": 10}},
+        yaxis={"range": [0, 1], "tickformat": ".0%"},
+        xaxis={"dtick": max(1, len(x) // 8)},
+        plot_bgcolor="#ffffff",
+        paper_bgcolor="#ffffff",
+    )
+    return fig
+
+
+def best_barcodes_image(genomes: list[np.ndarray], *, cell_px: int = 6, row_gap_px: int = 3) -> np.ndarray:
+    """(H, W, 3) uint8: one small double barcode per generation's best genome, first
+    generation on top, so a class sees the genome settle as the run converges."""
+    if not genomes:
+        return np.full((2 * cell_px + 3, 32 * cell_px + 33, 3), 255, dtype=np.uint8)
+    rows = [barcode_image(z, cell_w_px=cell_px, cell_h_px=cell_px) for z in genomes]
+    gap = np.full((row_gap_px, rows[0].shape[1], 3), 255, dtype=np.uint8)
+    out = []
+    for r in rows:
+        out += [r, gap]
+    return np.concatenate(out[:-1], axis=0)
+
+
+def evaluations_csv(evaluations: list) -> bytes:
+    """The run's evaluations as CSV (one row each; the genome as 32 space-separated numbers)."""
+    cols = (
+        "generation",
+        "index",
+        "fitness",
+        "raw_fitness",
+        "stage",
+        "stage_score",
+        "seconds",
+        "cached",
+        "error",
+    )
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow((*cols, "genome"))
+    for e in evaluations:
+        d = e.to_dict()
+        genome = "" if e.genome is None else " ".join(f"{v:.6g}" for v in e.genome)
+        w.writerow([*("" if d[c] is None else d[c] for c in cols), genome])
+    return buf.getvalue().encode()
+
+
+class EvolvePanel:
+    """The Evolve tab of one studio tab.
+
+    ``open_design(design, source)`` shows a design in the tab (its Inspect and Kit panels
+    follow); ``notify(title, body)`` tells the person; ``send_file(name, data)`` downloads.
+    """
+
+    def __init__(
+        self,
+        store: JobStore | None,
+        *,
+        open_design: Callable[[Design, str], None],
+        notify: Callable[[str, str], None],
+        send_file: Callable[[str, bytes], None],
+    ) -> None:
+        self.store = store
+        self._open_design = open_design
+        self._notify = notify
+        self._send_file = send_file
+        self.lock = threading.RLock()
+        self.runs: dict[str, RunView] = {}
+        self.selected: str | None = None
+        """Id of the run on show."""
+        self.refreshes = 0
+        """Times the run on show was drawn (tests wait on it)."""
+        self._labels: dict[str, str] = {}
+        self._ranked: list = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._drawn_key: tuple | None = None
+
+    # ----- GUI ------------------------------------------------------------------------------
+    def build_gui(self, gui: viser.GuiApi) -> None:
+        if self.store is None:
+            gui.add_markdown("**No job store.** Start the studio with its job store to run evolution.")
+            return
+        from backend.evolution import GENOME_MODELS, METHODS
+        from backend.evolution import _runs as runs
+
+        self._objectives = {o["key"]: o for o in runs.objectives(population=32, processes=2)}
+        gui.add_markdown(
+            "Evolve bodies for an objective: CMA-ES in the genome (the paper). A run is a job: "
+            "closing the tab or restarting the studio loses nothing."
+        )
+        with gui.add_folder("New run"):
+            self.objective = gui.add_dropdown(
+                "Objective", tuple(self._objectives), initial_value="reach/screen"
+            )
+            self.objective_note = gui.add_markdown("")
+            self.generations = gui.add_number("Generations", 20, min=1, max=1000, step=1)
+            self.population = gui.add_number("Population", 16, min=2, max=512, step=1)
+            self.seed = gui.add_number("Seed", 0, min=0, max=2**31 - 1, step=1)
+            self.genome_model = gui.add_dropdown(
+                "Genome model", tuple(GENOME_MODELS), initial_value="shipped"
+            )
+            self.method = gui.add_dropdown("Method", METHODS, initial_value="latent-cma")
+            self.executor = gui.add_dropdown("Executor", ("thread", "local", "ray"), initial_value="thread")
+            self.launch_button = gui.add_button("Launch run", icon=viser.Icon.PLAYER_PLAY)
+            self.educator_button = gui.add_button(
+                "Educator's mode: a live run on reach", icon=viser.Icon.SCHOOL
+            )
+        for h in (self.objective, self.population):
+            h.on_update(lambda _: self._describe_objective())
+        self.launch_button.on_click(lambda _: self.launch(self._form()))
+        self.educator_button.on_click(
+            lambda _: self.launch(dict(EDUCATOR, seed=int(self.seed.value), processes=1))
+        )
+        with gui.add_folder("Runs"):
+            self.run_pick = gui.add_dropdown("Run", ("(no runs yet)",))
+            self.run_pick.on_update(lambda ev: self._pick(ev))
+            self.run_buttons = gui.add_button_group("", ("Cancel", "Resume", "Delete"))
+            self.run_buttons.on_click(lambda _: self._run_action(self.run_buttons.value))
+            self.export_buttons = gui.add_button_group("Export", ("CSV", "curve SVG", "curve PNG"))
+            self.export_buttons.on_click(lambda _: self._export(self.export_buttons.value))
+        self.status = gui.add_markdown("*No run on show.*")
+        self.curve = gui.add_plotly(curve_figure([], title=""), aspect=0.75, visible=False)
+        self.stages = gui.add_plotly(stages_figure([]), aspect=0.55, visible=False)
+        self.best_button = gui.add_button("Open the best so far", icon=viser.Icon.TROPHY, disabled=True)
+        self.best_button.on_click(lambda _: self.open_best())
+        with gui.add_folder("Generations"):
+            self.generation = gui.add_slider(
+                "Generation", min=1, max=2, step=1, initial_value=1, disabled=True
+            )
+            self.generation.on_update(lambda _: self._draw_generation())
+            self.ranked_md = gui.add_markdown("")
+            self.rank = gui.add_dropdown("Body", ("–",))
+            self.open_button = gui.add_button("Open in Inspect and Kit", icon=viser.Icon.EYE, disabled=True)
+            self.open_button.on_click(lambda _: self.open_ranked(self.rank.value))
+        with gui.add_folder("Best genome of each generation", expand_by_default=False):
+            self.barcodes = gui.add_image(best_barcodes_image([]), format="png")
+        self._describe_objective()
+        self._thread = threading.Thread(target=self._poll, name="studio-evolve", daemon=True)
+        self._thread.start()
+
+    def _describe_objective(self) -> None:
+        from backend.evolution import _runs as runs
+
+        o = {x["key"]: x for x in runs.objectives(population=int(self.population.value), processes=2)}.get(
+            self.objective.value
+        )
+        if o is None:
+            return
+        t = o["time_per_generation_s"]
+        est = "time per generation not measured" if t is None else f"about {t:.0f} s a generation here"
+        self.objective_note.content = f"*{o['description']}* ({est})"
+
+    def _form(self) -> dict:
+        return {
+            "objective": self.objective.value,
+            "generations": int(self.generations.value),
+            "population": int(self.population.value),
+            "seed": int(self.seed.value),
+            "genome": self.genome_model.value,
+            "method": self.method.value,
+            "executor": self.executor.value,
+            "processes": 1 if self.executor.value == "thread" else 2,
+        }
+
+    # ----- actions ---------------------------------------------------------------------------
+    def launch(self, fields: dict) -> Job | None:
+        """Queue a run with these :class:`~backend.evolution.RunConfig` fields; show it."""
+        from backend.evolution import ConfigError, RunConfig
+        from backend.evolution import _runs as runs
+
+        try:
+            job = runs.launch(self.store, RunConfig(**fields))
+        except (ConfigError, TypeError, ValueError) as exc:
+            self._notify("Cannot launch this run", str(exc))
+            return None
+        with self.lock:
+            self.selected = job.id
+        self.refresh_runs()
+        return job
+
+    def _pick(self, ev: viser.GuiEvent) -> None:
+        rid = self._labels.get(self.run_pick.value)
+        if ev.client is not None and rid is not None:
+            with self.lock:
+                self.selected = rid
+            self.refresh_run()
+
+    def _job(self) -> Job | None:
+        from backend.evolution import _runs as runs
+
+        if self.selected is None:
+            return None
+        try:
+            return runs.find_run(self.store, self.selected)
+        except LookupError:
+            return None
+
+    def _run_action(self, what: str) -> None:
+        from backend.jobs import JobConflict
+
+        job = self._job()
+        if job is None:
+            return
+        try:
+            if what == "Cancel":
+                self.store.cancel(job.id)
+            elif what == "Resume":
+                if job.state not in ("failed", "cancelled"):
+                    self._notify("Nothing to resume", f"The run is {job.state}.")
+                    return
+                self.store.retry(job.id)
+            elif what == "Delete":
+                self.store.delete(job.id)
+                with self.lock:
+                    self.selected = None
+        except JobConflict as exc:
+            self._notify(f"Cannot {what.lower()} this run", str(exc))
+        self.refresh_runs()
+
+    def _export(self, what: str) -> None:
+        from backend.evolution import _runs as runs
+        from backend.evolution._plot import Series, curve_png, curve_svg
+
+        job = self._job()
+        if job is None:
+            return
+        name = f"run-{job.id[:8]}"
+        if what == "CSV":
+            with runs.open_store(job) as ev:
+                self._send_file(f"{name}.csv", evaluations_csv(list(ev.iter_all())))
+            return
+        stats = runs.generation_stats(job)
+        if not stats:
+            self._notify("No curve yet", "The run has no finished generation.")
+            return
+        x = np.array([g.generation + 1 for g in stats], dtype=float)
+        series = [
+            Series("best so far", x, np.array([g.best_so_far for g in stats])),
+            Series("generation best", x, np.array([g.best for g in stats])),
+            Series("median", x, np.array([g.median for g in stats])),
+        ]
+        kw = {"title": job.params["config"]["objective"], "xlabel": "generation", "ylabel": "fitness"}
+        if what == "curve SVG":
+            self._send_file(f"{name}.curve.svg", curve_svg(series, **kw).encode())
+        else:
+            import tempfile
+            from pathlib import Path
+
+            with tempfile.TemporaryDirectory() as d:
+                path = curve_png(series, Path(d) / "curve.png", **kw)
+                self._send_file(f"{name}.curve.png", Path(path).read_bytes())
+
+    def open_best(self) -> bool:
+        """Open the run's best design so far in the tab; False if it has none."""
+        from backend.evolution import _runs as runs
+
+        job = self._job()
+        if job is None:
+            return False
+        with runs.open_store(job) as ev:
+            best = ev.best(1)
+        if not best or best[0].design is None:
+            self._notify("No design yet", "The run has no evaluated design yet.")
+            return False
+        e = best[0]
+        return self._open(
+            e, f"Run {job.id[:8]}: best so far (generation {e.generation + 1}, fitness {e.fitness:.4g})"
+        )
+
+    def open_ranked(self, label: str) -> bool:
+        """Open the generation's body named ``label`` (``#rank · …``) in the tab."""
+        for i, e in enumerate(self._ranked):
+            if label.startswith(f"#{i + 1} "):
+                job = self._job()
+                where = f"generation {e.generation + 1}, #{i + 1}, fitness {e.fitness:.4g}"
+                return self._open(e, f"Run {job.id[:8] if job else ''}: {where}")
+        return False
+
+    def _open(self, e, source: str) -> bool:
+        try:
+            design = Design.from_dict(e.design)
+        except (DesignError, TypeError, ValueError) as exc:
+            self._notify("Cannot open this design", str(exc))
+            return False
+        self._open_design(design, source)
+        return True
+
+    # ----- live ------------------------------------------------------------------------------
+    def refresh_runs(self) -> None:
+        """Read the run list again and redraw the run on show."""
+        from backend.evolution import _runs as runs
+
+        views = {}
+        for job in self.store.list(kind="evolution.run", limit=50):
+            try:
+                views[job.id] = RunView(job, runs.summary(self.store, job).to_dict(), [])
+            except (OSError, ValueError, KeyError):
+                continue  # a run being set up or deleted right now
+        with self.lock:
+            self.runs = views
+            if self.selected not in views:
+                live = [v for v in views.values() if v.job.state in ("running", "queued")]
+                self.selected = (live or list(views.values()) or [None])[0]
+                self.selected = None if self.selected is None else self.selected.id
+            labels = {v.label(): v.id for v in views.values()}
+            if labels != self._labels:
+                self._labels = labels
+                options = tuple(labels) or ("(no runs yet)",)
+                self.run_pick.options = options
+            if self.selected is not None:
+                want = next(k for k, v in labels.items() if v == self.selected)
+                if self.run_pick.value != want:
+                    self.run_pick.value = want
+        self.refresh_run()
+
+    def refresh_run(self) -> None:
+        """Redraw the run on show: status line, curve, stage shares, generations."""
+        from backend.evolution import _runs as runs
+
+        job = self._job()
+        if job is None:
+            self.status.content = "*No run on show.* Launch one above, or start one with `morpho evolve`."
+            for h in (self.curve, self.stages):
+                h.visible = False
+            self.best_button.disabled = True
+            return
+        cfg = job.params["config"]
+        stats = runs.generation_stats(job)
+        with runs.open_store(job) as ev:
+            n = ev.count()
+            best = ev.best(1)
+        total = cfg["generations"] * cfg["population"]
+        left = seconds_left(stats, cfg["generations"]) if job.state in ("running", "queued") else None
+        best_txt = "–" if not best else f"{best[0].fitness:.4g} (generation {best[0].generation + 1})"
+        lines = [
+            f"**{cfg['objective']}** · {cfg['method']} · seed {cfg['seed']} · run `{job.id[:8]}`",
+            "",
+            f"**{job.state}** · {len(stats)}/{cfg['generations']} generations done · evaluations {n}/{total}"
+            + ("" if left is None else f" · about {left:.0f} s left"),
+            "",
+            f"**Best so far** {best_txt}",
+        ]
+        if job.error:
+            lines += ["", f"Error: `{job.error}`"]
+        key = (job.id, job.state, len(stats), n)
+        self.status.content = "\n".join(lines)
+        self.best_button.disabled = not best
+        if key == self._drawn_key:
+            return
+        redraw_plots = (
+            self._drawn_key is None or self._drawn_key[:1] != key[:1] or self._drawn_key[2] != key[2]
+        )
+        self._drawn_key = key
+        if redraw_plots:
+            self.curve.figure = curve_figure(stats, title=f"{cfg['objective']}: fitness per generation")
+            self.stages.figure = stages_figure(stats)
+            self.curve.visible = self.stages.visible = bool(stats)
+            g = len(stats)
+            self.generation.max = max(g, 2)
+            self.generation.disabled = g == 0
+            if g and (self.generation.value > g or self.generation.value == max(g - 1, 1) or g == 1):
+                self.generation.value = g
+            genomes = []
+            for s in stats:
+                top = runs.evaluations(job, generation=s.generation, limit=1, order="fitness")
+                if top and top[0].genome is not None:
+                    genomes.append(np.asarray(top[0].genome))
+            self.barcodes.image = best_barcodes_image(genomes)
+            self._draw_generation()
+        self.refreshes += 1
+
+    def _draw_generation(self) -> None:
+        from backend.evolution import _runs as runs
+
+        job = self._job()
+        if job is None or self.generation.disabled:
+            self.ranked_md.content = ""
+            return
+        g = int(self.generation.value) - 1
+        ranked = runs.evaluations(job, generation=g, limit=RANKED, order="fitness")
+        self._ranked = ranked
+        rows = ["| # | fitness | stage | topology |", "|---|---|---|---|"]
+        labels = []
+        for i, e in enumerate(ranked):
+            topo = "–" if e.design is None else str(tuple(len(a) for a in e.design.get("appendages", [])))
+            rows.append(f"| {i + 1} | {e.fitness:.4g} | {STAGE_WORDS.get(e.stage, e.stage)} | `{topo}` |")
+            labels.append(f"#{i + 1} · {e.fitness:.4g} · {topo}")
+        self.ranked_md.content = f"**Generation {g + 1}**, best first\n\n" + "\n".join(rows)
+        self.rank.options = tuple(labels) or ("–",)
+        self.open_button.disabled = not labels
+
+    def _poll(self) -> None:
+        after = self.store.last_event_id()
+        last_runs = 0.0
+        self.refresh_runs()
+        while not self._stop.is_set():
+            try:
+                events = self.store.wait_events(after, timeout_s=POLL_S, job_id=self.selected)
+                if events:
+                    after = events[-1].id
+                if time.monotonic() - last_runs > RUNS_EVERY_S or any(e.type == "state" for e in events):
+                    last_runs = time.monotonic()
+                    self.refresh_runs()
+                elif events:
+                    self.refresh_run()
+            except Exception as exc:  # a store hiccup must not end the panel's updates
+                if self._stop.is_set():
+                    return
+                self._notify("Evolve panel", f"{type(exc).__name__}: {exc}")
+                self._stop.wait(5.0)
+
+    def close(self) -> None:
+        self._stop.set()
