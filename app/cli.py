@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import NoReturn
 
 from app._errors import EXIT_USAGE, CliError
 
@@ -27,7 +28,7 @@ COMMAND_MODULES = (
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse exits 2 with usage; keep it one line
+    def error(self, message: str) -> NoReturn:  # argparse exits 2 with usage; keep it one line
         self.exit(EXIT_USAGE, f"morpho: error: {message}\n")
 
 

@@ -172,7 +172,9 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
         prev_seg = prev_seg[prev_seg >= 2]
         fv[occ & (fv == 0)] = p.part_id
         others = np.unique(app_of[prev_seg])
-        overlaps.update(tuple(sorted((p.appendage, int(o)))) for o in others if o != p.appendage)
+        overlaps.update(
+            (min(p.appendage, int(o)), max(p.appendage, int(o))) for o in others if o != p.appendage
+        )
         start = seg_start[p.appendage]
         bad = np.unique(prev_seg[(prev_seg >= start) & (prev_seg <= p.part_id - 2)])
         self_hits.update((by_id[int(i)].name, p.name) for i in bad)
@@ -201,9 +203,9 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
                 tuple(outside),
             )
         )
-    for a, b in sorted(overlaps):
+    for i, j in sorted(overlaps):
         reasons.append(
-            Reason("appendage_overlap", f"appendages {a} and {b} overlap", (f"appendage{a}", f"appendage{b}"))
+            Reason("appendage_overlap", f"appendages {i} and {j} overlap", (f"appendage{i}", f"appendage{j}"))
         )
     if root_hits:
         reasons.append(
@@ -213,8 +215,10 @@ def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | No
                 tuple(root_hits),
             )
         )
-    for a, b in sorted(self_hits):
-        reasons.append(Reason("self_intersection", f"{a} and {b} of one appendage intersect", (a, b)))
+    for one, other in sorted(self_hits):
+        reasons.append(
+            Reason("self_intersection", f"{one} and {other} of one appendage intersect", (one, other))
+        )
     if checks_connectivity(grid):
         reasons.extend(connectivity_reasons(labels, parts, solids))
 

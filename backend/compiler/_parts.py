@@ -107,7 +107,7 @@ class Part:
             v = prim.sdf(x, y, z).astype(np.float32, copy=False)
             block = out[l0:h0, l1:h1, l2:h2]
             # The first shape meets only the 'far' fill, where the blend is a plain min.
-            block[...] = np.minimum(block, v) if first else smooth_min(block, v, k)
+            block[...] = np.minimum(block, v) if first else smooth_min(block, v, float(k))
             first = False
         return out
 
@@ -154,7 +154,7 @@ def _root_primitives(design: Design, skel: Skeleton) -> list[Primitive]:
         )
         # Coincident spokes make a degenerate (zero-area) web: nothing to build.
         prims.extend(
-            ThickTriangle.make(*tri, half)
+            ThickTriangle.make(tri[0], tri[1], tri[2], half)
             for tri in ((si.foot_m, pi_, pj_), (si.foot_m, pj_, sj.foot_m))
             if np.linalg.norm(np.cross(tri[1] - tri[0], tri[2] - tri[0])) > 1e-8
         )

@@ -30,7 +30,7 @@ APPENDAGE_COUNT_RATIO: tuple[int, ...] = (1, 6, 18, 34, 45)
 
 
 def _uniform(rng: np.random.Generator, specs, overrides: dict[str, float] | None = None) -> dict:
-    out = {}
+    out: dict[str, float | str] = {}
     for s in specs:
         if s.kind == "categorical":
             out[s.name] = HINGE_AXES[int(rng.integers(len(HINGE_AXES)))]
