@@ -37,6 +37,7 @@ from backend.compiler._graph import KinematicGraph, build_graph
 from backend.compiler._grid import GridSpec
 from backend.compiler._parts import SPOKE_TIP_RADIUS_FRACTION, Part, build_parts
 from backend.compiler._report import CompileReport, Reason
+from backend.compiler._resolutions import VALIDITY_RESOLUTION
 from backend.compiler._sdf import SegmentBody
 from backend.compiler._skeleton import Skeleton, build_skeleton
 from backend.design import Design
@@ -106,7 +107,9 @@ def _xyz(v: np.ndarray) -> tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-def compile_design(design: Design, *, resolution: int = 128, grid: GridSpec | None = None) -> CompiledDesign:
+def compile_design(
+    design: Design, *, resolution: int = VALIDITY_RESOLUTION, grid: GridSpec | None = None
+) -> CompiledDesign:
     """Compile ``design`` on a ``resolution``³ grid (or the given ``grid``)."""
     t0 = time.perf_counter()
     grid = grid or GridSpec(resolution=resolution)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from backend.compiler import compile_design
+from backend.compiler import FIT_RESOLUTION, VALIDITY_RESOLUTION, compile_design
 from backend.design import Design, sample_design
 
 GALLERY_PATH = Path(__file__).with_name("gallery.json")
@@ -38,12 +38,13 @@ class GalleryItem:
 
 
 def buildable(design: Design) -> bool:
-    """Valid at 128³ and accepted by the fabrication stage (its fit check, then the kit)."""
+    """Valid at the validity resolution (128³) and accepted by the fabrication stage (its
+    fit check, then the kit)."""
     from backend.fabrication import build_kit, plan_mounts
 
-    if not compile_design(design, resolution=128).valid:
+    if not compile_design(design, resolution=VALIDITY_RESOLUTION).valid:
         return False
-    if any(m.reasons for m in plan_mounts(compile_design(design, resolution=64))):
+    if any(m.reasons for m in plan_mounts(compile_design(design, resolution=FIT_RESOLUTION))):
         return False
     return not build_kit(design).rejected
 
@@ -68,7 +69,8 @@ def make_gallery(*, seed: int = GALLERY_SEED) -> list[GalleryItem]:
         out.append(GalleryItem(id=f"a{n}-0", design=max(found, key=lambda d: d.n_joints)))
         while True:
             d = sample_design(rng, n_appendages=n)
-            if 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS and compile_design(d, resolution=128).valid:
+            joints_ok = 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS
+            if joints_ok and compile_design(d, resolution=VALIDITY_RESOLUTION).valid:
                 out.append(GalleryItem(id=f"a{n}-1", design=d))
                 break
     return out
