@@ -43,3 +43,31 @@ def test_cache_evicts_the_least_recently_used(service):
     service.compile(c)  # evicts b, the least recent
     assert service.compile(a) is ca
     assert service.compile(b) is not cb
+
+
+def test_a_genome_is_checked_once_at_the_edge(monkeypatch):
+    import backend.service._service as engine
+    from backend.service import unit_genome
+
+    calls = []
+    real = engine.check_genome
+    monkeypatch.setattr(engine, "check_genome", lambda z, **kw: calls.append(1) or real(z, **kw))
+
+    class Model:
+        def decode(self, z, **_):
+            return [design([[segment()]]) for _ in z]
+
+        def encode(self, designs):
+            raise NotImplementedError
+
+    svc = DesignService(ServiceConfig(resolution=32, prefetch=False), genome=Model())
+    z = unit_genome([3.0] + [0.0] * 31)  # the edge: one check
+    assert len(calls) == 1 and not z.flags.writeable and z[0] == 1.0
+    d = svc.decode(z)
+    assert svc.cached_decode(z) is d and svc.decode(z) is d
+    assert unit_genome(z) is z
+    assert len(calls) == 1  # the engine trusts a checked genome: no second check
+    # A genome that only looks checked (read-only, but off the sphere) is checked again.
+    off = np.full(32, 0.5)
+    off.setflags(write=False)
+    assert np.linalg.norm(unit_genome(off)) == pytest.approx(1.0) and len(calls) == 2
