@@ -27,14 +27,23 @@ def _w(linear) -> tuple[np.ndarray, np.ndarray]:
 
 
 _sum = np.add.reduce
+_INV_SQRT2 = np.float32(1.0 / np.sqrt(2.0))
 
 
-def _ln(x: np.ndarray, w: np.ndarray, b: np.ndarray, eps: np.float32) -> np.ndarray:
-    """LayerNorm over the last axis (biased variance, as torch)."""
+def _norm(x: np.ndarray, eps: np.float32) -> np.ndarray:
+    """LayerNorm over the last axis without its affine part (biased variance, as torch);
+    each LayerNorm's weight and bias are folded into the linear map that follows it."""
     n = np.float32(x.shape[-1])
     xc = x - _sum(x, axis=-1, keepdims=True) / n
     var = _sum(xc * xc, axis=-1, keepdims=True) / n
-    return xc / np.sqrt(var + eps) * w + b
+    return xc / np.sqrt(var + eps)
+
+
+def _fold(norm, linear) -> tuple[np.ndarray, np.ndarray]:
+    """LN(x) W + c = n(x) (diag(w) W) + (b W + c): a LayerNorm's affine into the next Linear."""
+    w, b = norm.weight.detach().float().numpy(), norm.bias.detach().float().numpy()
+    W, c = _w(linear)
+    return np.ascontiguousarray(w[:, None] * W), b @ W + c
 
 
 class FastStepper:
@@ -55,32 +64,30 @@ class FastStepper:
         self.pos = decoder.pos.weight.detach().float().numpy().copy()
         self.layers = []
         for layer in decoder.layers:
+            wqkv, bqkv = _fold(layer.ln1, layer.qkv)
+            # The attention's 1/√dh goes into the query columns.
+            wqkv[:, : self.d] *= self.scale
+            bqkv[: self.d] *= self.scale
+            w2, b2 = _w(layer.ff[2])
             self.layers.append(
                 {
-                    "ln": [
-                        (
-                            n.weight.detach().float().numpy().copy(),
-                            n.bias.detach().float().numpy().copy(),
-                            np.float32(n.eps),
-                        )
-                        for n in (layer.ln1, layer.ln2, layer.ln3)
-                    ],
-                    "qkv": _w(layer.qkv),
+                    "eps": tuple(np.float32(n.eps) for n in (layer.ln1, layer.ln2, layer.ln3)),
+                    "qkv": (wqkv, bqkv),
                     "proj": _w(layer.proj),
+                    "ln2": (
+                        layer.ln2.weight.detach().float().numpy(),
+                        layer.ln2.bias.detach().float().numpy(),
+                    ),
                     "q_mem": _w(layer.q_mem),
                     "kv_mem": _w(layer.kv_mem),
                     "proj_mem": _w(layer.proj_mem),
-                    "ff1": _w(layer.ff[0]),
-                    "ff2": _w(layer.ff[2]),
+                    "ff1": _fold(layer.ln3, layer.ff[0]),
+                    # GELU's ½ (exact in binary floating point) goes into the second layer.
+                    "ff2": (np.ascontiguousarray(np.float32(0.5) * w2), b2),
                 }
             )
-        ln = decoder.ln
-        self.ln_out = (
-            ln.weight.detach().float().numpy().copy(),
-            ln.bias.detach().float().numpy().copy(),
-            np.float32(ln.eps),
-        )
-        self.head = _w(decoder.head)
+        self.eps_out = np.float32(decoder.ln.eps)
+        self.head = _fold(decoder.ln, decoder.head)
 
     def start(self, z: np.ndarray) -> None:
         """Reset the cache for genomes ``z`` (B, latent) and precompute the memory keys/values."""
@@ -97,6 +104,8 @@ class FastStepper:
             k = kv[..., :d].reshape(b, m, h, dh)  # heads split as torch's view(b, t, h, dh)
             v = kv[..., d:].reshape(b, m, h, dh)
             wq, bq = L["q_mem"]
+            w_ln, b_ln = L["ln2"]  # LN2's affine folded into q_mem
+            wq, bq = w_ln[:, None] * wq, b_ln @ wq + bq
             # scores[b, h, j] = ((x Wq + bq)_h · k[b, j, h]) / √dh
             a_mat = np.einsum("ihe,bjhe->bihj", wq.reshape(d, h, dh), k) * self.scale  # (B, d, H, M)
             a_bias = np.einsum("he,bjhe->bhj", bq.reshape(h, dh), k) * self.scale  # (B, H, M)
@@ -107,13 +116,14 @@ class FastStepper:
                 (np.ascontiguousarray(a_mat.reshape(b, d, h * m)), a_bias.reshape(b, h * m))
             )
             self.mem_out.append((np.ascontiguousarray(vw.reshape(b, h * m, d)), bp))
-        self.k = [np.zeros((b, self.h, MAX_LEN, self.dh), np.float32) for _ in self.layers]
+        # Keys stored transposed, (B, H, dh, T): the scores are then a plain matmul.
+        self.k = [np.zeros((b, self.h, self.dh, MAX_LEN), np.float32) for _ in self.layers]
         self.v = [np.zeros((b, self.h, MAX_LEN, self.dh), np.float32) for _ in self.layers]
         self.length = 0
 
     def _attend(self, q: np.ndarray, k: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """q (B, H, 1, dh), k/v (B, H, T, dh) → (B, H*dh): softmax(q kᵀ / √dh) v."""
-        s = np.matmul(q, k.transpose(0, 1, 3, 2)) * self.scale  # (B, H, 1, T)
+        """q (B, H, 1, dh) (already scaled by 1/√dh), kᵀ (B, H, dh, T), v (B, H, T, dh) → (B, H*dh)."""
+        s = np.matmul(q, k)  # (B, H, 1, T)
         e = np.exp(s - s.max(-1, keepdims=True))
         a = np.matmul(e / _sum(e, axis=-1, keepdims=True), v)  # (B, H, 1, dh)
         return a.reshape(len(q), self.d)
@@ -126,25 +136,24 @@ class FastStepper:
         b = len(tokens)
         x = self.tok[tokens] + self.pos[t]
         for i, L in enumerate(self.layers):
-            (w1, b1, e1), (w2, b2, e2), (w3, b3, e3) = L["ln"]
-            qkv = _ln(x, w1, b1, e1) @ L["qkv"][0] + L["qkv"][1]
+            e1, e2, e3 = L["eps"]
+            qkv = _norm(x, e1) @ L["qkv"][0] + L["qkv"][1]
             q = qkv[:, : self.d].reshape(b, self.h, 1, self.dh)
-            self.k[i][:, :, t] = qkv[:, self.d : 2 * self.d].reshape(b, self.h, self.dh)
+            self.k[i][:, :, :, t] = qkv[:, self.d : 2 * self.d].reshape(b, self.h, self.dh)
             self.v[i][:, :, t] = qkv[:, 2 * self.d :].reshape(b, self.h, self.dh)
-            a = self._attend(q, self.k[i][:, :, : t + 1], self.v[i][:, :, : t + 1])
+            a = self._attend(q, self.k[i][..., : t + 1], self.v[i][:, :, : t + 1])
             x = x + (a @ L["proj"][0] + L["proj"][1])
             a_mat, a_bias = self.mem_scores[i]
-            sm = (np.matmul(_ln(x, w2, b2, e2)[:, None, :], a_mat)[:, 0] + a_bias).reshape(b, self.h, self.m)
+            sm = (np.matmul(_norm(x, e2)[:, None, :], a_mat)[:, 0] + a_bias).reshape(b, self.h, self.m)
             em = np.exp(sm - sm.max(-1, keepdims=True))
             pm = (em / _sum(em, axis=-1, keepdims=True)).reshape(b, 1, self.h * self.m)
             vw, bp = self.mem_out[i]
             x = x + (np.matmul(pm, vw)[:, 0] + bp)
-            hdn = _ln(x, w3, b3, e3) @ L["ff1"][0] + L["ff1"][1]
-            hdn = hdn * np.float32(0.5) * (np.float32(1.0) + erf(hdn * np.float32(1 / np.sqrt(2.0))))
+            hdn = _norm(x, e3) @ L["ff1"][0] + L["ff1"][1]
+            hdn = hdn * (np.float32(1.0) + erf(hdn * _INV_SQRT2))
             x = x + (hdn @ L["ff2"][0] + L["ff2"][1])
         self.length = t + 1
-        w, bb, e = self.ln_out
-        return _ln(x, w, bb, e) @ self.head[0] + self.head[1]
+        return _norm(x, self.eps_out) @ self.head[0] + self.head[1]
 
     def keep(self, rows: np.ndarray) -> None:
         """Keep only the cache rows ``rows`` (indices)."""
