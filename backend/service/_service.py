@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeGuard
@@ -352,3 +353,24 @@ class DesignService:
         """The zip of a finished, accepted kit job (None otherwise)."""
         path = job_zip_path(job)
         return path.read_bytes() if path is not None and path.is_file() else None
+
+    def kit_via_job(self, design: Design, *, progress: Progress | None = None, poll_s: float = 0.1) -> Kit:
+        """The kit of ``design`` built as a ``kit.build`` job (the studio's kit button): waits
+        for it, passing the job's progress to ``progress`` (``queued`` while it waits its turn
+        behind other CPU jobs). Raises ``RuntimeError`` naming why if the job failed or was
+        cancelled. Memoised like :meth:`kit`."""
+        cached = self.cached_kit(design)
+        if cached is not None:
+            return cached
+        job = self.submit_kit_job(design)
+        while not job.finished:
+            if progress is not None:
+                p = job.progress
+                progress(p.stage, p.fraction) if p is not None else progress(job.state, 0.0)
+            time.sleep(poll_s)
+            job = self.job(job.id)
+        if job.state != "done":
+            raise RuntimeError(f"kit job {job.id} {job.state}" + (f": {job.error}" if job.error else ""))
+        # Built by this process's worker: in the cache. Built by another process: made here
+        # again for display (the zip is the job's either way).
+        return self.kit(design)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import pytest
@@ -201,3 +202,25 @@ def test_without_a_job_store_kit_jobs_are_503():
     r = client.post("/api/kits", json={"design": TWO.to_dict()})
     assert r.status_code == 503 and "job store" in r.json()["detail"]
     assert client.get("/api/jobs").status_code == 503
+
+
+def test_the_studio_kit_call_goes_through_the_queue(served):
+    client, service, builder = served
+    seen: list[tuple[str, float]] = []
+    kit = service.kit_via_job(TWO, progress=lambda stage, f: seen.append((stage, f)))
+    assert kit.to_zip_bytes() == b"PK-fake-kit:" + TWO.to_json().encode() and builder.calls == 1
+    jobs = client.get("/api/jobs", params={"kind": "kit.build"}).json()["jobs"]
+    assert len(jobs) == 1 and jobs[0]["state"] == "done"  # the API sees the studio's build
+    assert {stage for stage, _ in seen} <= {"queued", "running", "compile", "fit", "mesh"}
+    assert service.kit_via_job(TWO) is kit and builder.calls == 1  # memoised, no second job
+    assert len(client.get("/api/jobs").json()["jobs"]) == 1
+    service.stop_worker()  # nobody runs the next one: cancelled from another thread while it waits
+
+    def cancel_soon() -> None:
+        time.sleep(0.3)
+        (queued,) = service.jobs.list(state="queued")
+        service.jobs.cancel(queued.id)
+
+    threading.Thread(target=cancel_soon).start()
+    with pytest.raises(RuntimeError, match=r"kit job [0-9a-f]{32} cancelled"):
+        service.kit_via_job(ONE)
