@@ -16,9 +16,6 @@ from backend.design import Design
 from backend.evolution._fitness import STAGE_VALUES, Outcome
 from backend.evolution._objectives import Objective
 
-TIERS: tuple[str, ...] = ("screen", "quick", "full")
-"""The simulation stage's fidelity tiers, cheapest first."""
-
 _TIER_TEXT = {
     "screen": "a scripted controller's screen (no training)",
     "quick": "a short PPO training",
@@ -40,7 +37,11 @@ def _evaluate(task: str, design: Design, tier: str, seed: int, params: Mapping[s
     from backend.simulation import evaluate_fitness
 
     r = evaluate_fitness(design, task=task, tier=tier, seed=seed)
-    details = {"terms": _json_safe(getattr(r, "terms", {})), "sim_seconds": float(getattr(r, "seconds", 0.0))}
+    details = {
+        "terms": _json_safe(r.terms),
+        "sim_seconds": float(r.seconds),
+        **{str(k): _json_safe(v) for k, v in r.details.items()},
+    }
     if r.stage in STAGE_VALUES:
         return Outcome(STAGE_VALUES[r.stage], r.stage, float(r.stage_score), details)
     return Outcome(float(r.fitness), "ok", 1.0, details)
@@ -48,7 +49,7 @@ def _evaluate(task: str, design: Design, tier: str, seed: int, params: Mapping[s
 
 def physics_objectives() -> list[Objective]:
     """One objective per (task, tier); raises ImportError without the simulation stage."""
-    from backend.simulation import evaluate_fitness, task_names  # noqa: F401  (both must exist)
+    from backend.simulation import TIERS, evaluate_fitness, task_names  # noqa: F401  (all must exist)
 
     seconds = _tier_seconds()
     return [

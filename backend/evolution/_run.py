@@ -143,10 +143,12 @@ def resolve(cfg: RunConfig) -> RunConfig:
         except ValueError as exc:
             raise ConfigError(f"start_design: {exc}") from None
     out = cfg.replace(objective=obj.key, tier=None, objective_params=params)
-    if uses_genome(out) and not genome_path(out.genome).exists():
-        raise ConfigError(
-            f"unknown genome model {out.genome!r} (no file or directory {genome_path(out.genome)})"
-        )
+    if uses_genome(out):
+        p = genome_path(out.genome)
+        if not p.exists():
+            raise ConfigError(f"unknown genome model {out.genome!r} (no file or directory {p})")
+        if p.is_dir() and not any((p / n).is_file() for n in ("genome.pt", "checkpoint.pt")):
+            raise ConfigError(f"genome model {out.genome!r}: {p} has no weights (genome.pt or checkpoint.pt)")
     return out
 
 

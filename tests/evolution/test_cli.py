@@ -25,6 +25,7 @@ BASE = ["evolve", "--objective", "reach/screen", "--generations", "1"]
         (["--population", "1"], "population must be ≥ 2"),
         (["--generations", "-3"], "must be ≥ 0"),
         (["--genome", "no/such/model"], "unknown genome model"),
+        (["--genome", "."], "has no weights"),
         (["--objective", "topology-reach/screen"], "needs parameter"),
         (["--objective", "topology-reach/screen", "--topology", "30,1"], "not a design's"),
         (["--start-design", "missing.json"], "missing.json"),
