@@ -12,13 +12,19 @@ from backend.genome._decoder import Decoder
 from backend.genome._fast_step import FastStepper
 
 
-def test_steps_match_the_torch_decoder_and_keep_drops_rows():
+@pytest.fixture(scope="module")
+def shipped():
+    return GenomeModel.load()
+
+
+@pytest.mark.parametrize("which", ["shipped", "untrained"])
+def test_steps_match_the_torch_decoder_and_keep_drops_rows(shipped, which):
     torch.manual_seed(0)
-    dec = Decoder(get_config("tiny").decoder, latent_dim=32).eval()
-    # Trained weights are not small: scale them up so the test is not passed by near-zero logits.
-    with torch.no_grad():
-        for p in dec.parameters():
-            p.mul_(3.0)
+    dec = (
+        shipped.net.decoder
+        if which == "shipped"
+        else Decoder(get_config("tiny").decoder, latent_dim=32).eval()
+    )
     tok = torch.from_numpy(np.stack([design_to_tokens(d) for d in sample_designs(3, seed=4)][:1] * 3))
     z = torch.randn(3, 32)
     fast = FastStepper(dec)
@@ -28,9 +34,9 @@ def test_steps_match_the_torch_decoder_and_keep_drops_rows():
         for t in range(40):
             want = dec.step(cache, tok[:, t]).numpy()
             got = fast.step(tok[:, t].numpy())
-            # Float32 in another summation order: equal to 1e-4 of the logits' scale (~10).
+            # Float32 in another summation order: equal to 1e-4 of the logits' scale.
             assert np.abs(got - want).max() <= 1e-4 * np.abs(want).max()
-            assert np.abs(want).max() > 1.0
+            assert np.abs(want).max() > (1.0 if which == "shipped" else 0.1)
         # Dropping row 1 leaves rows 0 and 2 on the same path.
         dec.keep(cache, torch.tensor([0, 2]))
         fast.keep(np.array([0, 2]))
@@ -39,11 +45,6 @@ def test_steps_match_the_torch_decoder_and_keep_drops_rows():
             got = fast.step(tok[[0, 2], t].numpy())
             assert np.abs(got - want).max() <= 1e-4 * np.abs(want).max()
     assert fast.length == 50
-
-
-@pytest.fixture(scope="module")
-def shipped():
-    return GenomeModel.load()
 
 
 @pytest.mark.parametrize("geometric", [True, pytest.param(False, marks=pytest.mark.slow)])
