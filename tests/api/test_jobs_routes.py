@@ -84,6 +84,16 @@ def test_a_kit_build_is_a_job(served):
     assert builder.calls == 1
 
 
+def test_the_blocking_kit_route_is_a_job_too(served):
+    client, _, builder = served
+    r = client.post("/api/designs/kit", json={"design": TWO.to_dict()})
+    assert r.status_code == 200 and r.content == b"PK-fake-kit:" + TWO.to_json().encode()
+    (job,) = client.get("/api/jobs").json()["jobs"]
+    assert job["kind"] == "kit.build" and job["state"] == "done" and builder.calls == 1
+    r = client.post("/api/designs/kit", json={"design": ONE.to_dict()})
+    assert r.status_code == 422 and "servo_not_enclosed" in r.json()["detail"]
+
+
 def test_a_rejected_kit_job_names_its_reasons(served):
     client, _, _ = served
     job_id = client.post("/api/kits", json={"design": ONE.to_dict()}).json()["id"]

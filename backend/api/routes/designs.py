@@ -60,8 +60,10 @@ def mesh_route(req: DesignRequest, service: ServiceDep) -> Response:
     responses={200: {"content": {"application/zip": {}}, "description": "the kit zip"}},
 )
 def kit_route(req: KitRequest, service: ServiceDep) -> Response:
-    """The kit zip of a design: the same bytes as ``morpho kit DESIGN.json --out kit.zip``."""
-    kit = service.kit(req.design)
+    """The kit zip of a design: the same bytes as ``morpho kit DESIGN.json --out kit.zip``.
+    Built as a ``kit.build`` job when the server has a job store (one CPU job at a time,
+    with every other build), waiting for it; a kit built before is answered at once."""
+    kit = service.kit(req.design) if service.jobs is None else service.kit_via_job(req.design)
     if kit.rejected:
         raise rejected(kit.reasons)
     return zip_response(kit.to_zip_bytes())
