@@ -1,17 +1,26 @@
 """Bill of materials with the paper's unit prices (ROBOTIS US list, September 2026).
 
 Frames are sold in sets of four; their unit price is a quarter of the set. One cable ships
-with every actuator (unit price 0). Inserts: a 100-pack of M3 × 6 mm brass heat-set inserts
-(5 mm OD) at $12.69, so $0.1269 each. PLA at $0.02 per gram of printed mass.
+with every actuator (unit price 0), and so do the M2 horn screws (the idler's come with the
+H101 set). Inserts: a 100-pack of M3 × 6 mm brass heat-set inserts (5 mm OD) at $12.69, so
+$0.1269 each. M3 × 8 button-head screws (ISO 7380): modelled price, not sourced ($7.99 per 100, a common
+hardware-store pack price). The 5 V supply: one 5 V 20 A unit at $24.99 (the price a public
+robot BOM lists for a 20 A supply; modelled, not a quote) per 20 A of stall current
+(:data:`~backend.fabrication._hardware.SERVO_CURRENT_A` per servo, 25 % headroom). PLA at
+$0.02 per gram of printed mass, support material included.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 from dataclasses import dataclass
 
-from backend.fabrication._hardware import INSERTS_PER_ACTUATOR
+from backend.fabrication._hardware import SERVO_CURRENT_A, SUPPLY_MARGIN
+
+SUPPLY_A = 20.0
+"""Rating of one 5 V supply unit in the BOM."""
 
 PRICES_USD: dict[str, float] = {
     "XL330-M288-T Actuator": 27.49,
@@ -22,7 +31,11 @@ PRICES_USD: dict[str, float] = {
     "U2D2 USB Converter": 36.92,
     "U2D2 Power Hub Board Set": 21.85,
     "M3 Heat-Set Insert (M3 x 6 mm 5 mm OD)": 12.69 / 100,
+    "M3 x 8 mm Button Head Screw (ISO 7380)": 7.99 / 100,
+    "M2 Horn Screws (included with actuator and H101)": 0.0,
+    "5 V 20 A Power Supply": 24.99,
     "PLA Filament (g)": 0.02,
+    "PLA Support Material (g, estimate)": 0.02,
 }
 """Unit price per item, in BOM order."""
 BOM_COLUMNS = ("item", "unit_usd", "quantity", "cost_usd")
@@ -76,11 +89,16 @@ def _qty(q: float) -> str:
     return str(int(q)) if float(q).is_integer() else f"{q:.1f}"
 
 
-def bill_of_materials(*, n_radial: int, n_lateral: int, pla_g: float) -> Bom:
-    """The BOM of a robot with ``n_radial + n_lateral`` joints and ``pla_g`` grams of PLA."""
-    if n_radial < 0 or n_lateral < 0 or pla_g < 0:
+def bill_of_materials(
+    *, n_radial: int, n_lateral: int, pla_g: float, support_g: float = 0.0, n_inserts: int | None = None
+) -> Bom:
+    """The BOM of a robot with ``n_radial + n_lateral`` joints, ``pla_g`` grams of PLA in its
+    parts and ``support_g`` of support; ``n_inserts`` defaults to the paper's 12 per joint.
+    Every insert takes one M3 screw; each joint has 8 M2 horn/idler screws."""
+    if n_radial < 0 or n_lateral < 0 or pla_g < 0 or support_g < 0:
         raise ValueError("joint counts and PLA grams must be ≥ 0")
     n = n_radial + n_lateral
+    inserts = 12 * n if n_inserts is None else n_inserts
     qty = {
         "XL330-M288-T Actuator": n,
         "FPX330-H101 Hinge Frame with Idler": n,
@@ -89,7 +107,11 @@ def bill_of_materials(*, n_radial: int, n_lateral: int, pla_g: float) -> Bom:
         "Robot Cable-X3P 180 mm (included with actuator)": n,
         "U2D2 USB Converter": 1,
         "U2D2 Power Hub Board Set": 1,
-        "M3 Heat-Set Insert (M3 x 6 mm 5 mm OD)": INSERTS_PER_ACTUATOR * n,
+        "M3 Heat-Set Insert (M3 x 6 mm 5 mm OD)": inserts,
+        "M3 x 8 mm Button Head Screw (ISO 7380)": inserts,
+        "M2 Horn Screws (included with actuator and H101)": 8 * n,
+        "5 V 20 A Power Supply": max(1, math.ceil(n * SERVO_CURRENT_A * SUPPLY_MARGIN / SUPPLY_A)),
         "PLA Filament (g)": round(pla_g, 1),
+        "PLA Support Material (g, estimate)": round(support_g, 1),
     }
     return Bom(tuple(BomRow(k, PRICES_USD[k], q, round(PRICES_USD[k] * q, 2)) for k, q in qty.items()))

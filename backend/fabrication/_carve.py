@@ -4,11 +4,12 @@ A part's lattice becomes a closed surface by marching cubes on the field padded 
 layer of "outside" (so a solid touching the lattice border still closes), then a
 ``manifold3d.Manifold``. From it are subtracted, for every joint the part takes part in:
 
-- as the parent: the servo body and its frame plate (S102 or S101), each grown by the
-  cavity clearance; six insert holes (4.4 mm × 6.5 mm) behind the frame plate; a cable
-  channel (5 mm) from the middle of the servo's bottom face to the parent's own joint
-  (toward the root), or to the hub centre when the parent is the root;
-- as the child: the H101 side and base plates, grown by the clearance; six insert holes
+- as the parent: the servo case, its frame plate (S102 or S101) and the frame's screw heads,
+  each grown by the cavity clearance; the driver slots of the frame screws and the access
+  bores of the horn screws; the insert holes (4.4 mm × 6.5 mm) behind the frame plate; the
+  cable channel (:mod:`backend.fabrication._cable` says where);
+- as the child: the H101 plates, horn, idler and their screw heads, grown by the
+  clearance; the inside of the H101's U; the horn screws' access bores; six insert holes
   behind the base plate.
 
 After carving, pieces smaller than 1 % of the largest (slivers where a cavity grazes the
@@ -28,7 +29,6 @@ from backend.fabrication._hardware import (
     INSERT_HOLE_DEPTH_M,
     SERVO_HORN_FROM_TOP_M,
     SERVO_SIZE_M,
-    insert_sites,
 )
 from backend.fabrication._mount import JointMount
 from backend.fabrication._solid import PartField
@@ -83,33 +83,43 @@ def cylinder(start_m: np.ndarray, direction: np.ndarray, length_m: float, diamet
     return c.transform(T.tolist())
 
 
-def insert_holes(T_world_servo: np.ndarray, mount: str) -> list:
-    """Six insert holes of one side (``h101`` or a parent mount) as Manifolds."""
-    mouths, dirs = insert_sites(T_world_servo, mount)
+def insert_holes(jm: JointMount, side: str) -> list:
+    """The holes of the inserts ``jm`` uses on ``side`` (``parent`` / ``child``) as Manifolds."""
     # Start a little inside the plate's cavity so that the hole opens cleanly into it.
     back = CAVITY_CLEARANCE_M + 0.2e-3
     return [
-        cylinder(m - d * back, d, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M)
-        for m, d in zip(mouths, dirs, strict=True)
+        cylinder(s.mouth_m - s.direction * back, s.direction, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M)
+        for s in jm.screws()
+        if s.side == side and s.mouth_m is not None
     ]
 
 
-def parent_tools(jm: JointMount, cable_to_m: np.ndarray) -> list:
+def parent_tools(jm: JointMount, cable_to_m: np.ndarray | None) -> list:
     """Everything a joint carves out of its parent (see module docstring)."""
     tools = [b.grown(CAVITY_CLEARANCE_M).to_manifold() for b in jm.parent_hardware()]
-    tools += insert_holes(jm.T_world_servo, jm.mount)
-    bottom = jm.T_world_servo[:3, :3] @ np.array([0.0, SERVO_HORN_FROM_TOP_M - SERVO_SIZE_M[1], 0.0])
-    start = jm.T_world_servo[:3, 3] + bottom
-    run = np.asarray(cable_to_m, float) - start
-    if np.linalg.norm(run) > 1e-3:
-        tools.append(cylinder(start, run, float(np.linalg.norm(run)), CABLE_CHANNEL_D_M))
+    tools += [s.access.to_manifold() for s in jm.screws() if "parent" in s.carve_in]
+    tools += insert_holes(jm, "parent")
+    if cable_to_m is not None:
+        start = connector_point(jm)
+        run = np.asarray(cable_to_m, float) - start
+        if np.linalg.norm(run) > 1e-3:
+            tools.append(cylinder(start, run, float(np.linalg.norm(run)), CABLE_CHANNEL_D_M))
     return tools
 
 
+def connector_point(jm: JointMount) -> np.ndarray:
+    """(3,) world middle of the servo's bottom face, where its two X3P connectors are."""
+    bottom = np.array([0.0, SERVO_HORN_FROM_TOP_M - SERVO_SIZE_M[1], 0.0])
+    return jm.T_world_servo[:3, :3] @ bottom + jm.T_world_servo[:3, 3]
+
+
 def child_tools(jm: JointMount) -> list:
-    """Everything a joint carves out of its child."""
-    tools = [b.grown(CAVITY_CLEARANCE_M).to_manifold() for b in jm.h101()]
-    tools += insert_holes(jm.T_world_servo, "h101")
+    """Everything a joint carves out of its child: the turning hardware grown by the
+    clearance, the inside of the H101's U, the horn screws' access, the insert holes."""
+    tools = [b.grown(CAVITY_CLEARANCE_M).to_manifold() for b in jm.child_hardware()]
+    tools.append(jm.child_keepout().grown(CAVITY_CLEARANCE_M).to_manifold())
+    tools += [s.access.to_manifold() for s in jm.screws() if "child" in s.carve_in]
+    tools += insert_holes(jm, "child")
     return tools
 
 

@@ -1,29 +1,36 @@
 """Every hardware dimension, clearance, mass and material constant of a kit, in ONE place.
 
+Each number says where it comes from: **[EM]** the ROBOTIS e-Manual XL330-M288-T page
+(https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/), **[DR]** ROBOTIS' X330 drawing
+("XL,XC-330.pdf", 28 May 2020, linked from the e-Manual; its numbers as transcribed in a
+public servo library, not re-read from the PDF here), **[ISO]** the screw standard named,
+**[PAPER]** the seed paper's appendix, or **modelled, not sourced** (our choice, with its
+reason): ROBOTIS publishes the FPX330 frames as STEP/PDF downloads that are not available
+offline here, so every frame number below is modelled.
+
 The servo frame (``T_world_servo``, used by every other module):
 
 - origin at the horn centre, on the hinge axis, at the joint;
-- +z along the hinge axis (the horn axis);
-- +y from the servo's bottom toward its top (the horn end), pointing into the child;
+- +z along the hinge axis, out of the horn face (the idler is on −z);
+- +y from the servo's bottom (its connectors) toward its top end;
 - +x = y × z (across the servo's 20 mm width).
 
-In that frame the XL330-M288-T body is the box x ∈ [−10, 10], y ∈ [−24, 10],
-z ∈ [−13, 13] mm: 20 × 34 × 26 mm (W × H × D, ROBOTIS e-Manual) with the horn axis
-10 mm below the top face (a modelling choice: the e-Manual drawing puts the output
-between 9 and 11 mm from the top; correct it here if a drawing says otherwise).
+In that frame (millimetres): the XL330 case is x ∈ [−10, 10], y ∈ [−24.5, 9.5],
+z ∈ [−11.5, 11.5] (20 × 34 × 23 mm [DR]; the e-Manual's 26 mm depth includes the 3 mm
+horn), the horn a Ø16 × 3 mm disc on +z and the FPX330-H101's idler the same on −z [DR].
+Hardware is modelled as boxes (a disc or a screw as the square prism around it: every
+check is then conservative by at most the corners).
 
-The FPX330 frames are modelled as plates with the clearances below (ROBOTIS gives no
-dimensions in our sources, so these are documented estimates):
+Assembly, per joint and proximal first (the README says it step by step):
 
-- FPX330-H101 hinge frame (moves with the child): a U around the servo's top end, two
-  side plates on the horn and idler faces and a base plate beyond the top face; the
-  child is screwed to the base plate through six inserts behind it.
-- FPX330-S102 base frame (radial mount): a plate on the servo's bottom face, screwed to
-  the parent through six inserts behind it (along −y, the parent's long axis).
-- FPX330-S101 side frame (lateral mount): a plate on one of the servo's ±x side faces,
-  screwed to the parent through six inserts beside it (along ∓x, across the parent).
-
-So each actuator uses 12 M3 heat-set inserts: six in the parent, six in the child.
+1. inserts are pressed into the parent (frame side) and the child (hinge side);
+2. the parent-side frame (S102 radial / S101 lateral) is screwed to the servo (the servo's
+   own M2 screws, on the bench), the servo is slid into its pocket and the frame screwed to
+   the parent's inserts with M3 screws whose heads sit on the frame's flange beside (S102) or
+   below (S101) the case, driven through slots carved in the parent;
+3. the child is screwed to the H101's base plate from inside the U (on the bench), then
+   the H101 goes over the horn and idler and is screwed to them (4 × M2 each side) through
+   access bores carved coaxially in the parent's and child's walls.
 """
 
 from __future__ import annotations
@@ -37,50 +44,119 @@ MM = 1e-3
 
 # --- Servo -----------------------------------------------------------------------------
 SERVO_NAME = "XL330-M288-T"
-SERVO_SIZE_M = np.array([20.0, 34.0, 26.0]) * MM
-"""Servo body W × H × D (x, y, z in the servo frame)."""
-SERVO_HORN_FROM_TOP_M = 10.0 * MM
-"""Distance from the top face (+y end) down to the horn axis."""
+SERVO_SIZE_M = np.array([20.0, 34.0, 23.0]) * MM
+"""Case W × H × D (x, y, z in the servo frame) [DR]; 26 mm over the horn [EM]."""
+SERVO_HORN_FROM_TOP_M = 9.5 * MM
+"""Top face (+y end) to the horn axis [DR: "axis 9.5 from the near end"]."""
+HORN_D_M = 16.0 * MM
+"""Horn and idler disc diameter [DR]."""
+HORN_T_M = 3.0 * MM
+"""Horn (and idler) thickness beyond the case [DR: 29 = 3 + 23 + 3 over horn and idler]."""
+HORN_SCREW_PCD_M = 12.0 * MM
+"""Horn screw circle: 4 × M2 tapping screws on PCD 12 [DR]."""
 SERVO_MASS_KG = 0.018
+"""[EM]"""
 SERVO_STALL_TORQUE_NM = 0.52
-"""Stall torque at 5 V (the recommended supply)."""
+"""Stall torque at 5 V, the recommended supply [EM]."""
+SERVO_CURRENT_A = 1.47
+"""Stall current at 5 V [EM]: the supply is sized for every servo at stall."""
+SERVO_TICKS_PER_REV = 4096
+"""Position resolution [EM]; position 2048 is the centre (180°) of 0-4095."""
 SERVO_STIFFNESS_NM_PER_RAD = 3.0
-"""Position-loop stiffness used in simulation (paper: 2.8-3.1 N·m/rad)."""
+"""Position-loop stiffness used in simulation (paper: 2.8-3.1 N·m/rad) [PAPER]."""
 SERVO_DAMPING_NMS_PER_RAD = 0.1
-"""Position-loop damping used in simulation (paper: 0.08-0.12 N·m·s/rad)."""
+"""Position-loop damping used in simulation (paper: 0.08-0.12 N·m·s/rad) [PAPER]."""
+CONNECTOR_SIZE_M = np.array([8.0, 4.5]) * MM
+"""Robot Cable-X3P plug (JST EHR-3 housing) cross-section, modelled, not sourced: the EHR-3
+is about 7.5 × 4 mm; 0.5 mm added for the wires. A cable channel must pass it."""
+CABLE_LENGTH_M = 0.18
+"""Robot Cable-X3P 180 mm, one per actuator [PAPER]."""
 
-# --- Frames ----------------------------------------------------------------------------
+# --- Frames (all modelled, not sourced: see the module docstring) ----------------------
 FRAME_PLATE_M = 2.5 * MM
-"""Thickness of every frame plate."""
-FRAME_GAP_M = 0.5 * MM
-"""Gap between the servo body and the H101 plates (so the U turns freely)."""
-H101_SIDE_REACH_M = 8.0 * MM
-"""How far the H101 side plates reach below the horn axis (toward the servo bottom)."""
+"""Thickness of every frame plate (modelled: moulded PA frames of this size are 2-3 mm)."""
+H101_BASE_FROM_AXIS_M = 16.0 * MM
+"""Horn axis to the inside of the H101 base plate. Modelled so the button heads of the
+screws that hold the child (1.65 mm, from inside the U) clear the case's top corners, which
+turn on a 13.8 mm radius (√(10² + 9.5²)), by 0.55 mm at every angle."""
+H101_SIDE_BELOW_AXIS_M = 10.0 * MM
+"""How far the H101 side plates reach below the horn axis (round the Ø16 horn, modelled)."""
 H101_MASS_KG = 0.003
 """FPX330-H101 with idler (estimate)."""
+S102_FLANGE_X_M = 16.5 * MM
+"""Half width of the S102 plate: flanges beyond the case's ±10 mm sides carry its screws
+(modelled so a screw head and a driver pass beside the case, not under it)."""
+S101_BELOW_BOTTOM_M = 7.5 * MM
+"""How far the S101 side plate reaches below the case bottom: its screws sit there, so
+their heads and driver clear the case (modelled)."""
+S101_TOP_M = -4.0 * MM
+"""Top of the S101 side plate (servo y): it stays clear of the turning H101 (modelled)."""
 S102_MASS_KG = 0.0015
 """FPX330-S102 base frame (estimate)."""
 S101_MASS_KG = 0.002
 """FPX330-S101 side frame (estimate)."""
 
-# --- Inserts, cavities, channels -------------------------------------------------------
+# --- Screws, inserts, driver -----------------------------------------------------------
+M3_HEAD_D_M = 5.7 * MM
+"""M3 button head diameter, ISO 7380 (dk max 5.7)."""
+M3_HEAD_H_M = 1.65 * MM
+"""M3 button head height, ISO 7380 (k max 1.65): low, so the H101 base sits close to the servo."""
+M3_SCREW_L_M = 8.0 * MM
+"""M3 × 8: a 2.5 mm plate plus 5.5 mm into a 6 mm insert."""
+M2_HEAD_D_M = 4.0 * MM
+"""M2 pan head diameter, ISO 7045 (dk max 4.0)."""
+M2_HEAD_H_M = 1.6 * MM
+"""M2 pan head height, ISO 7045 (k max 1.6)."""
+M2_SCREW_L_M = 5.5 * MM
+"""Horn screw reach below its head: the 2.5 mm plate plus the horn holes' 3 mm depth ([DR]:
+"4-1.6 HOLE DP3.0 (Max.)"); ROBOTIS ships PHS M2 × 6 TAP with the servo, a 5 mm one fits."""
+DRIVER_D_M = 5.0 * MM
+"""Clear diameter a screwdriver (PH1, 4.5 mm shank) or soldering-iron tip needs, modelled."""
+DRIVER_REACH_M = 30.0 * MM
+"""Length of the clear path a driver needs along a screw's axis beyond its head, modelled
+(the shank of a precision driver; the handle is outside the part)."""
 INSERTS_PER_ACTUATOR = 12
-"""Six in the parent (behind the S10x frame), six in the child (behind the H101)."""
+"""Paper's count (six in the parent, six in the child) [PAPER]; a lateral (S101) mount
+here uses 4 + 6 = 10 (its flange has room for four)."""
 INSERT_OD_M = 5.0 * MM
-"""Heat-set insert outer diameter (M3 × 6 mm brass, 5 mm OD)."""
+"""Heat-set insert outer diameter (M3 × 6 mm brass, 5 mm OD) [PAPER]."""
+INSERT_L_M = 6.0 * MM
+"""Insert length [PAPER]."""
 INSERT_HOLE_D_M = 4.4 * MM
 """Printed hole for the insert (the knurl melts 0.3 mm into the wall each side)."""
 INSERT_HOLE_DEPTH_M = 6.5 * MM
 """Hole depth: insert length 6 mm plus 0.5 mm for the melt."""
-INSERT_BLOCK_M = 7.5 * MM
-"""Material the inserts need behind a frame plate: hole depth plus a 1 mm floor."""
+INSERT_WALL_M = 1.0 * MM
+"""Least printed material around an insert (its side and its floor): about two 0.45 mm
+perimeters, what holds the knurl."""
+MIN_INSERTS = {"radial": 4, "lateral": 3, "h101": 4}
+"""Fewest inserts (of 6, 4, 6) a frame may be held by, modelled: an insert without its full
+wall in material is left out (its screw too), as long as this many remain, two per side."""
+INSERT_BLOCK_M = INSERT_HOLE_DEPTH_M + INSERT_WALL_M
+"""Material the inserts need behind a frame plate: hole depth plus the wall."""
 INSERT_MASS_KG = 0.00025
+SCREW_M3_MASS_KG = 0.0006
+"""M3 × 8 steel pan head (estimate: 0.45 g shank + head)."""
 SERVO_WALL_M = 2.0 * MM
 """Thinnest wall that grips a servo in its pocket (about four 0.45 mm perimeters)."""
 CAVITY_CLEARANCE_M = 0.3 * MM
 """Every hardware cavity is its box grown by this on every side (a printed slip fit)."""
-CABLE_CHANNEL_D_M = 5.0 * MM
-"""Cable channel diameter (a Robot Cable-X3P with its connector passes through)."""
+CABLE_CHANNEL_D_M = 9.5 * MM
+"""Cable channel diameter: passes the X3P plug (:data:`CONNECTOR_SIZE_M`, 9.2 mm across
+its diagonal) with 0.3 mm to spare."""
+CABLE_SLOT_M = np.array([8.5, 5.0]) * MM
+"""Cross-section of a cable channel in a segment: a slot the X3P plug passes lying flat
+(:data:`CONNECTOR_SIZE_M` plus 0.25 mm each side), its long side across the servo's width.
+A flat slot costs 5 mm of the parent's length where a round channel for the same plug costs
+9.5 mm: in a 6 cm segment that is the room between two servos."""
+COLLISION_TOL_M3 = 1e-9
+"""Overlap below 1 mm³ counts as touching, not colliding (mesh round-off at contact)."""
+
+# --- Supply ------------------------------------------------------------------------------
+SUPPLY_V = 5.0
+"""XL330 recommended supply [EM]."""
+SUPPLY_MARGIN = 1.25
+"""Supply current = stall current × servos × this (modelled: 25 % headroom)."""
 
 # --- Print -----------------------------------------------------------------------------
 PLA_DENSITY_KG_M3 = 1240.0
@@ -181,9 +257,13 @@ def _b(name: str, T: np.ndarray, lo_mm, hi_mm) -> Box:
     return Box(name, T, np.asarray(lo_mm, float) * MM, np.asarray(hi_mm, float) * MM)
 
 
+def _mm(v: float) -> float:
+    return float(v / MM)
+
+
 def servo_box(T_world_servo: np.ndarray) -> Box:
-    """The XL330-M288-T body."""
-    top = SERVO_HORN_FROM_TOP_M / MM
+    """The XL330 case (without horn and idler)."""
+    top = _mm(SERVO_HORN_FROM_TOP_M)
     w, h, d = SERVO_SIZE_M / MM
     return _b("servo", T_world_servo, [-w / 2, top - h, -d / 2], [w / 2, top, d / 2])
 
@@ -194,72 +274,248 @@ def servo_pocket(T_world_servo: np.ndarray) -> Box:
     return servo_box(T_world_servo).grown(CAVITY_CLEARANCE_M + SERVO_WALL_M)
 
 
-def h101_boxes(T_world_servo: np.ndarray) -> list[Box]:
-    """The FPX330-H101 U: two side plates (±z) and the base plate beyond the top face."""
-    w, _, d = SERVO_SIZE_M / MM
-    top, g, t, r = SERVO_HORN_FROM_TOP_M / MM, FRAME_GAP_M / MM, FRAME_PLATE_M / MM, H101_SIDE_REACH_M / MM
-    zi, zo = d / 2 + g, d / 2 + g + t
+def horn_boxes(T_world_servo: np.ndarray) -> list[Box]:
+    """Horn (+z) and idler (−z) discs as square prisms; they turn with the child."""
+    r, d, t = _mm(HORN_D_M) / 2, _mm(SERVO_SIZE_M[2]) / 2, _mm(HORN_T_M)
     return [
-        _b("h101_side_pos", T_world_servo, [-w / 2, -r, zi], [w / 2, top + g + t, zo]),
-        _b("h101_side_neg", T_world_servo, [-w / 2, -r, -zo], [w / 2, top + g + t, -zi]),
-        _b("h101_base", T_world_servo, [-w / 2, top + g, -zo], [w / 2, top + g + t, zo]),
+        _b("horn", T_world_servo, [-r, -r, d], [r, r, d + t]),
+        _b("idler", T_world_servo, [-r, -r, -d - t], [r, r, -d]),
     ]
+
+
+def h101_boxes(T_world_servo: np.ndarray) -> list[Box]:
+    """The FPX330-H101 U: side plates on the horn and idler and the base plate beyond the top."""
+    w = _mm(SERVO_SIZE_M[0])
+    zi = _mm(SERVO_SIZE_M[2]) / 2 + _mm(HORN_T_M)
+    t, yb, r = _mm(FRAME_PLATE_M), _mm(H101_BASE_FROM_AXIS_M), _mm(H101_SIDE_BELOW_AXIS_M)
+    return [
+        _b("h101_side_pos", T_world_servo, [-w / 2, -r, zi], [w / 2, yb + t, zi + t]),
+        _b("h101_side_neg", T_world_servo, [-w / 2, -r, -zi - t], [w / 2, yb + t, -zi]),
+        _b("h101_base", T_world_servo, [-w / 2, yb, -zi - t], [w / 2, yb + t, zi + t]),
+    ]
+
+
+def h101_inside(T_world_servo: np.ndarray) -> Box:
+    """The inside of the H101's U, from below the horn to the base plate: no child material
+    may be there (the servo's top turns in it, the child's screw heads sit in it)."""
+    w = _mm(SERVO_SIZE_M[0])
+    zi = _mm(SERVO_SIZE_M[2]) / 2 + _mm(HORN_T_M)
+    return _b(
+        "h101_inside",
+        T_world_servo,
+        [-w / 2, -_mm(H101_SIDE_BELOW_AXIS_M), -zi],
+        [w / 2, _mm(H101_BASE_FROM_AXIS_M), zi],
+    )
+
+
+def frame_plate(T_world_servo: np.ndarray, mount: str) -> Box:
+    """The parent-side frame plate: ``radial`` (S102 under the bottom face, flanges in ±x)
+    or ``lateral+x`` / ``lateral-x`` (S101 on that side face, reaching below the bottom)."""
+    w, h, d = SERVO_SIZE_M / MM
+    top, t = _mm(SERVO_HORN_FROM_TOP_M), _mm(FRAME_PLATE_M)
+    bot = top - h
+    if mount == "radial":
+        f = _mm(S102_FLANGE_X_M)
+        return _b("s102", T_world_servo, [-f, bot - t, -d / 2], [f, bot, d / 2])
+    if mount in ("lateral+x", "lateral-x"):
+        s = 1.0 if mount == "lateral+x" else -1.0
+        x0, x1 = s * w / 2, s * (w / 2 + t)
+        y0, y1 = bot - _mm(S101_BELOW_BOTTOM_M), _mm(S101_TOP_M)
+        return _b("s101", T_world_servo, [min(x0, x1), y0, -d / 2], [max(x0, x1), y1, d / 2])
+    raise ValueError(f"unknown mount {mount!r}")
+
+
+@dataclass(frozen=True)
+class Screw:
+    """One screw of a joint, with what it needs around it (all boxes, servo frame posed)."""
+
+    name: str
+    side: str
+    """``parent`` (fixed to the parent part) or ``child`` (turns with the child)."""
+    shaft: Box
+    head: Box
+    access: Box
+    """The clear path a driver needs along the screw's axis beyond its head."""
+    carve_in: tuple[str, ...]
+    """Parts (``parent`` / ``child``) the access path is carved out of; any other part in it
+    makes the screw unreachable."""
+    check_against: str
+    """``present``: every part assembled before this joint plus the parent; ``child``: only
+    the child (the screw is driven on the bench, child and H101 alone)."""
+    insert: Box | None = None
+    """The heat-set insert the screw goes into (None: it taps into the horn)."""
+    insert_wall: Box | None = None
+    """The insert grown by :data:`INSERT_WALL_M` at its side and floor: all printed material."""
+    mouth_m: np.ndarray | None = None
+    """(3,) world point where the insert hole opens (on the plate face)."""
+    direction: np.ndarray | None = None
+    """(3,) unit world direction from the head into the material."""
+
+
+def _screw(
+    name, side, T, centre_mm, axis: int, sign: float, plate_mm: float, *, m3: bool, carve_in, check_against
+) -> Screw:
+    """A screw on ``centre_mm`` (the two coordinates off ``axis``) whose head rests on the
+    plate face at ``plate_mm`` along ``axis`` and points ``sign`` into the material."""
+    hd, hh, length = (
+        (_mm(M3_HEAD_D_M), _mm(M3_HEAD_H_M), _mm(M3_SCREW_L_M))
+        if m3
+        else (_mm(M2_HEAD_D_M), _mm(M2_HEAD_H_M), _mm(M2_SCREW_L_M))
+    )
+    shaft_d = 3.0 if m3 else 2.0
+    plate_t = _mm(FRAME_PLATE_M)
+
+    def box(label, half, a0, a1) -> Box:
+        lo, hi = np.zeros(3), np.zeros(3)
+        others = [i for i in range(3) if i != axis]
+        for i, c in zip(others, centre_mm, strict=True):
+            lo[i], hi[i] = c - half, c + half
+        lo[axis], hi[axis] = min(a0, a1), max(a0, a1)
+        return _b(f"{name}_{label}", T, lo, hi)
+
+    head = box("head", hd / 2, plate_mm, plate_mm - sign * hh)
+    shaft = box("shaft", shaft_d / 2, plate_mm, plate_mm + sign * length)
+    access = box(
+        "access", _mm(DRIVER_D_M) / 2, plate_mm - sign * hh, plate_mm - sign * (hh + _mm(DRIVER_REACH_M))
+    )
+    insert = wall = None
+    mouth = direction = None
+    if m3:
+        start = plate_mm + sign * plate_t
+        insert = box("insert", _mm(INSERT_OD_M) / 2, start, start + sign * _mm(INSERT_L_M))
+        # The wall starts 0.5 mm in, past the plate's 0.3 mm cavity clearance.
+        wall = box(
+            "insert_wall",
+            _mm(INSERT_OD_M) / 2 + _mm(INSERT_WALL_M),
+            start + sign * 0.5,
+            start + sign * (_mm(INSERT_HOLE_DEPTH_M) + _mm(INSERT_WALL_M)),
+        )
+        local = np.zeros(3)
+        local[[i for i in range(3) if i != axis]] = centre_mm
+        local[axis] = start
+        mouth = T[:3, :3] @ (local * MM) + T[:3, 3]
+        e = np.zeros(3)
+        e[axis] = sign
+        direction = T[:3, :3] @ e
+    return Screw(
+        name, side, shaft, head, access, tuple(carve_in), check_against, insert, wall, mouth, direction
+    )
+
+
+def frame_screws(T_world_servo: np.ndarray, mount: str) -> list[Screw]:
+    """The M3 screws that hold the parent-side frame to the parent's inserts."""
+    w, h, _ = SERVO_SIZE_M / MM
+    bot = _mm(SERVO_HORN_FROM_TOP_M) - h
+    kw = {"m3": True, "carve_in": ("parent",), "check_against": "present"}
+    if mount == "radial":
+        # Head edge 0.2 mm off the case side, insert walls 0.5 mm inside the flange's edge.
+        x = _mm(SERVO_SIZE_M[0]) / 2 + _mm(M3_HEAD_D_M) / 2 + 0.2
+        return [
+            _screw(f"s102_screw{i}", "parent", T_world_servo, (sx * x, z), 1, -1.0, bot, **kw)
+            for i, (sx, z) in enumerate((sx, z) for sx in (-1.0, 1.0) for z in (-7.0, 0.0, 7.0))
+        ]
+    s = 1.0 if mount == "lateral+x" else -1.0
+    y = bot - _mm(S101_BELOW_BOTTOM_M) / 2 - 0.25
+    return [
+        _screw(f"s101_screw{i}", "parent", T_world_servo, (y, z), 0, s, s * w / 2, **kw)
+        for i, z in enumerate((-10.5, -3.5, 3.5, 10.5))
+    ]
+
+
+def h101_screws(T_world_servo: np.ndarray) -> list[Screw]:
+    """Six M3 screws from inside the U through the base plate into the child's inserts,
+    and 4 × M2 per side through the side plates into the horn and the idler."""
+    yb = _mm(H101_BASE_FROM_AXIS_M)
+    out = [
+        _screw(
+            f"h101_screw{i}",
+            "child",
+            T_world_servo,
+            (x, z),
+            1,
+            1.0,
+            yb,
+            m3=True,
+            carve_in=(),
+            check_against="child",
+        )
+        for i, (x, z) in enumerate((x, z) for x in (-5.0, 5.0) for z in (-8.0, 0.0, 8.0))
+    ]
+    zo = _mm(SERVO_SIZE_M[2]) / 2 + _mm(HORN_T_M) + _mm(FRAME_PLATE_M)
+    r = _mm(HORN_SCREW_PCD_M) / 2
+    for sz, label in ((1.0, "horn"), (-1.0, "idler")):
+        for i, (x, y) in enumerate(((r, 0.0), (0.0, r), (-r, 0.0), (0.0, -r))):
+            out.append(
+                _screw(
+                    f"{label}_screw{i}",
+                    "child",
+                    T_world_servo,
+                    (x, y),
+                    2,
+                    -sz,
+                    sz * zo,
+                    m3=False,
+                    carve_in=("parent", "child"),
+                    check_against="present",
+                )
+            )
+    return out
+
+
+S102_CONNECTOR_GAP_M = 12.0 * MM
+"""Width of the S102's opening under the case's connector end (modelled: the cables leave
+the servo's bottom through it), so the S102 is two flange strips here."""
+
+
+def frame_plates(T_world_servo: np.ndarray, mount: str) -> list[Box]:
+    """The parent-side frame as solid plates: the S102 as two strips either side of the
+    connector opening, the S101 as one plate."""
+    plate = frame_plate(T_world_servo, mount)
+    if mount != "radial":
+        return [plate]
+    g = _mm(S102_CONNECTOR_GAP_M) / 2 * MM
+    lo, hi = plate.lo.copy(), plate.hi.copy()
+    a_hi, b_lo = hi.copy(), lo.copy()
+    a_hi[0], b_lo[0] = -g, g
+    return [Box("s102_neg", T_world_servo, lo, a_hi), Box("s102_pos", T_world_servo, b_lo, hi)]
+
+
+def frame_boxes(T_world_servo: np.ndarray, mount: str) -> tuple[Box, Box]:
+    """(frame plate, insert block): the block is the box around the frame's insert walls,
+    the material the fit check asks of the parent."""
+    walls = [s.insert_wall for s in frame_screws(T_world_servo, mount) if s.insert_wall is not None]
+    return frame_plate(T_world_servo, mount), _hull(
+        f"{frame_plate(T_world_servo, mount).name}_inserts", walls
+    )
 
 
 def h101_insert_block(T_world_servo: np.ndarray) -> Box:
     """Child material behind the H101 base plate that takes its six inserts."""
-    w, _, d = SERVO_SIZE_M / MM
-    y0 = (SERVO_HORN_FROM_TOP_M + FRAME_GAP_M + FRAME_PLATE_M) / MM
-    zo = d / 2 + (FRAME_GAP_M + FRAME_PLATE_M) / MM
-    return _b("h101_inserts", T_world_servo, [-w / 2, y0, -zo], [w / 2, y0 + INSERT_BLOCK_M / MM, zo])
+    walls = [s.insert_wall for s in h101_screws(T_world_servo) if s.insert_wall is not None]
+    return _hull("h101_inserts", walls)
 
 
-def frame_boxes(T_world_servo: np.ndarray, mount: str) -> tuple[Box, Box]:
-    """(frame plate, insert block) of the parent-side frame.
-
-    ``mount``: ``radial`` (S102 under the bottom face), ``lateral+x`` or ``lateral-x``
-    (S101 on that side face).
-    """
-    w, h, d = SERVO_SIZE_M / MM
-    top, t, blk = SERVO_HORN_FROM_TOP_M / MM, FRAME_PLATE_M / MM, INSERT_BLOCK_M / MM
-    bot = top - h
-    if mount == "radial":
-        return (
-            _b("s102", T_world_servo, [-w / 2, bot - t, -d / 2], [w / 2, bot, d / 2]),
-            _b("s102_inserts", T_world_servo, [-w / 2, bot - t - blk, -d / 2], [w / 2, bot - t, d / 2]),
-        )
-    if mount in ("lateral+x", "lateral-x"):
-        s = 1.0 if mount == "lateral+x" else -1.0
-        x0, x1, x2 = s * w / 2, s * (w / 2 + t), s * (w / 2 + t + blk)
-        return (
-            _b("s101", T_world_servo, [min(x0, x1), bot, -d / 2], [max(x0, x1), top, d / 2]),
-            _b("s101_inserts", T_world_servo, [min(x1, x2), bot, -d / 2], [max(x1, x2), top, d / 2]),
-        )
-    raise ValueError(f"unknown mount {mount!r}")
+def _hull(name: str, boxes: list[Box]) -> Box:
+    """The box (same frame) around boxes that share one frame."""
+    return Box(
+        name,
+        boxes[0].T_world_box,
+        np.min([b.lo for b in boxes], axis=0),
+        np.max([b.hi for b in boxes], axis=0),
+    )
 
 
 def insert_sites(T_world_servo: np.ndarray, mount: str) -> tuple[np.ndarray, np.ndarray]:
-    """Insert holes of one side: (6, 3) hole mouths (world, on the plate) and (6, 3) unit
+    """Insert holes of one side: (N, 3) hole mouths (world, on the plate) and (N, 3) unit
     directions into the material. ``mount``: ``h101`` (child side) or a parent mount."""
-    w, h, d = SERVO_SIZE_M / MM
-    top, g, t = SERVO_HORN_FROM_TOP_M / MM, FRAME_GAP_M / MM, FRAME_PLATE_M / MM
-    if mount == "h101":
-        y = top + g + t
-        local = [[x, y, z] for x in (-5.0, 5.0) for z in (-10.0, 0.0, 10.0)]
-        direction = [0.0, 1.0, 0.0]
-    elif mount == "radial":
-        y = top - h - t
-        local = [[x, y, z] for x in (-5.0, 5.0) for z in (-9.0, 0.0, 9.0)]
-        direction = [0.0, -1.0, 0.0]
-    else:
-        s = 1.0 if mount == "lateral+x" else -1.0
-        x = s * (w / 2 + t)
-        local = [[x, y, z] for y in (top - h + 6.0, top - h / 2, top - 6.0) for z in (-6.5, 6.5)]
-        direction = [s, 0.0, 0.0]
-    R, o = T_world_servo[:3, :3], T_world_servo[:3, 3]
-    mouths = (np.asarray(local) * MM) @ R.T + o
-    dirs = np.tile(R @ np.asarray(direction), (len(local), 1))
-    return mouths, dirs
+    screws = h101_screws(T_world_servo) if mount == "h101" else frame_screws(T_world_servo, mount)
+    held = [s for s in screws if s.mouth_m is not None]
+    return np.array([s.mouth_m for s in held]), np.array([s.direction for s in held])
+
+
+def inserts_per_joint(mount: str) -> int:
+    """Inserts one joint uses: its frame's and the H101's six."""
+    return len(frame_screws(np.eye(4), mount)) + 6
 
 
 def frame_mass_kg(mount: str) -> float:
@@ -270,3 +526,24 @@ def frame_mass_kg(mount: str) -> float:
 def mount_family(mount: str) -> str:
     """``radial`` or ``lateral`` (the BOM's distinction) of a mount string."""
     return "radial" if mount == "radial" else "lateral"
+
+
+# --- Servo model in simulation (SIM, issue 12) ----------------------------------------
+# The position servo in MuJoCo: torque = clip(kp (q* - q) - kv q', ±stall) - b_emf q'. The
+# back-EMF term b_emf = stall / no-load speed makes the saturated torque fall linearly from
+# the stall torque at rest to zero at the no-load speed (a DC motor at a fixed supply), so
+# an unloaded joint cannot turn faster than SERVO_NO_LOAD_SPEED_RAD_S; at small errors the
+# damping felt is kv + b_emf = SERVO_DAMPING_NMS_PER_RAD, the paper's value.
+SERVO_STIFFNESS_RANGE_NM_PER_RAD = (2.8, 3.1)
+"""Position-loop stiffness the paper randomises over (its "Domain randomization" table)."""
+SERVO_DAMPING_RANGE_NMS_PER_RAD = (0.08, 0.12)
+"""Position-loop damping the paper randomises over (same table)."""
+SERVO_NO_LOAD_SPEED_RAD_S = 103.0 * 2.0 * np.pi / 60.0
+"""No-load speed at 5 V: 103 rev/min = 10.79 rad/s (ROBOTIS XL330-M288-T e-Manual)."""
+SERVO_BACK_EMF_DAMPING_NMS_PER_RAD = SERVO_STALL_TORQUE_NM / SERVO_NO_LOAD_SPEED_RAD_S
+"""Speed-proportional torque loss of the motor, 0.048 N·m·s/rad (stall / no-load speed)."""
+SERVO_ARMATURE_KG_M2 = 0.002
+"""Reflected rotor inertia of the 288:1 gearbox, kg·m² (an estimate that keeps light distal
+links stable at the simulation step)."""
+CONTROL_HZ = 30.0
+"""Rate of the joint position targets (the paper's control rate)."""

@@ -21,7 +21,7 @@ from backend.fabrication._hardware import (
     INSERT_MASS_KG,
     SERVO_MASS_KG,
     frame_mass_kg,
-    insert_sites,
+    frame_plates,
     printed_mass_kg,
 )
 from backend.fabrication._mount import JointMount
@@ -72,21 +72,29 @@ def mesh_mass(mesh, density_kg_m3: float | None = None) -> MassProperties:
 
 
 def _inserts(jm: JointMount, side: str) -> list[MassProperties]:
-    mouths, dirs = insert_sites(jm.T_world_servo, side)
+    """Point masses of the inserts ``jm`` uses on ``side`` (``parent`` / ``child``)."""
     return [
-        MassProperties(INSERT_MASS_KG, c, np.zeros((3, 3))) for c in mouths + dirs * INSERT_HOLE_DEPTH_M / 2
+        MassProperties(INSERT_MASS_KG, s.mouth_m + s.direction * INSERT_HOLE_DEPTH_M / 2, np.zeros((3, 3)))
+        for s in jm.screws()
+        if s.side == side and s.mouth_m is not None
     ]
 
 
 def parent_hardware_mass(jm: JointMount) -> list[MassProperties]:
     """Servo, frame and six inserts of ``jm``, all fixed to its parent."""
     servo = jm.servo()
-    plate = jm.frame()[0]
+    plates = frame_plates(jm.T_world_servo, jm.mount)
     fm = frame_mass_kg(jm.mount)
+    vol = sum(b.volume_m3 for b in plates)
     return [
         MassProperties(SERVO_MASS_KG, servo.centre_world_m, servo.inertia_about_centre(SERVO_MASS_KG)),
-        MassProperties(fm, plate.centre_world_m, plate.inertia_about_centre(fm)),
-        *_inserts(jm, jm.mount),
+        *(
+            MassProperties(
+                fm * b.volume_m3 / vol, b.centre_world_m, b.inertia_about_centre(fm * b.volume_m3 / vol)
+            )
+            for b in plates
+        ),
+        *_inserts(jm, "parent"),
     ]
 
 
@@ -102,4 +110,4 @@ def child_hardware_mass(jm: JointMount) -> list[MassProperties]:
         )
         for b in plates
     ]
-    return out + _inserts(jm, "h101")
+    return out + _inserts(jm, "child")

@@ -1,45 +1,35 @@
-"""Servo placement per joint, the radial/lateral choice, and the fit check.
+"""Servo placement per joint, chosen by measured fit, and the fit check.
 
-Placement (no freedom left): the horn axis lies on the hinge axis with the horn centre at
-the joint, and the servo body points back into the parent along the parent's long axis
-(servo +y = the parent's +x; the root's "long axis" at joint 0 is the spoke direction).
-The hinge axis is always perpendicular to the parent's long axis (it is the parent's
-width or depth axis), so this is a proper frame.
+Placement: the horn axis lies on the hinge axis with the horn centre at the joint. The
+servo's body points back into the parent, turned about the hinge by one of
+:data:`TURNS_RAD` from the parent's long axis (0: along it, as a radial servo in a limb;
+±90°: across it, what a short or wide parent needs; ±45° between), and its parent-side
+frame is one of :data:`MOUNTS`: ``radial`` (FPX330-S102 under the case bottom, its screws
+in flanges beside the case) or ``lateral±x`` (FPX330-S101 on a side face, its screws below
+the case). The horn is always on the +hinge-axis side: horn and idler are modelled alike, so
+flipping the servo cannot change any fit (the README says which side the horn is on).
 
-Mount choice: the parent-side frame is screwed to the parent through six inserts, so it
-goes where the parent has material to take them. For each candidate (radial: S102 under
-the bottom face, backed along the parent's axis; lateral: S101 on the +x or −x side face,
-backed across the parent), the *backing* is the share of its insert block (the 7.5 mm of
-material behind the plate) that lies inside the parent's solid. The mount with the most
-backing wins (radial on ties, it is the stiffer one).
-
-Fit criterion (all must hold; each failure names the joint, e.g. ``a1_s2``):
-
-1. ``servo_not_enclosed``: at least ``min_enclosed`` of the servo box + a 2 mm wall
-   (:func:`~backend.fabrication._hardware.servo_pocket`) lies inside the parent's solid,
-   so the servo sits in a pocket that holds it (the rest may stand open, as on the paper's
-   robots; the top 10 mm are always beyond the joint, in the child's end, so at most about
-   70 % can be; a parent just as thick as the servo, with no walls, gives about 45 %).
-2. ``frame_not_backed``: the chosen frame's insert block is at least ``min_backing``
-   inside the parent (the inserts need material to melt into).
-3. ``hinge_frame_not_backed``: the H101's insert block is at least ``min_backing``
-   inside the child (the child is screwed to the hinge frame).
-4. ``hardware_clash``: in a segment that is both a child and a parent, the hardware of its
-   two joints (the H101 plates of its own joint, and the next joint's servo with its
-   frame plate) may not overlap by more than ``max_clash`` of the smaller one's volume:
-   solid parts cannot share space, so a segment too short for two servos (about 37-40 mm
-   joint to joint) cannot be built. Insert blocks may overlap (the inserts are staggered).
-
-Thresholds were set by measurement over 200 sampled valid designs (``docs/fabrication.md``):
-the servo is 20 × 34 × 26 mm and sections are 1-4 cm. A quarter of the servo box + wall
-in the parent is a servo sunk about half its depth into a pocket, screwed down by its
-frame; a third of an insert block in material is two of its three insert rows. Stricter
-values reject almost every sampled design, laxer ones would pass servos that hang in air.
-
-Shares are measured on a 1 mm lattice of points inside each box against the parts as they
+Every candidate (turn × frame, 15 per joint) is measured, and the best one that passes
+every check is chosen: the largest least margin over the thresholds below (ties: smaller
+turn, then radial). Shares are measured on 1 mm point lattices against the parts as they
 will be printed before carving: the compiler's SDFs with the knuckle splits applied
-(:func:`~backend.fabrication._solid.split_sdf`), so a short parent's proximal cap, which
-belongs to the grandparent's knuckle, does not count as backing.
+(:func:`~backend.fabrication._solid.split_sdf`).
+
+Fit criterion (each failure names the joint, e.g. ``a1_s2``):
+
+1. ``servo_not_enclosed``: at least ``min_enclosed`` of the servo box + a 2 mm wall inside
+   the parent (a servo sunk about half its depth into a pocket gives 25-30 %);
+2. ``frame_not_backed``: at least ``min_backing`` of the frame's insert walls (each insert
+   grown by its 1 mm wall) inside the parent;
+3. ``hinge_frame_not_backed``: the same for the H101's six inserts in the child;
+5. ``cable_no_room`` (segments only): no cable slot from the servo's connector end (on down
+   its −y, or sideways ±z) stays clear of the parent's hardware and insert walls for 15 mm
+   (:mod:`backend.fabrication._cable` routes and checks the full path).
+4. ``hardware_clash``: any two pieces of hardware (servo, horn, frames, screw heads and
+   shafts) of different joints, or of the two sides of one joint, overlap by more than
+   :data:`~backend.fabrication._hardware.COLLISION_TOL_M3` at rest (exact box
+   intersections): a segment too short for two servos, or two root servos in each other.
+   The joints are placed proximal first, each candidate checked against what is placed.
 """
 
 from __future__ import annotations
@@ -48,19 +38,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from backend.compiler import CompiledDesign, Part
+from backend.compiler import CompiledDesign, Part, Reason
 from backend.fabrication._hardware import (
+    CABLE_SLOT_M,
+    CAVITY_CLEARANCE_M,
+    COLLISION_TOL_M3,
+    MIN_INSERTS,
+    MM,
+    SERVO_HORN_FROM_TOP_M,
+    SERVO_SIZE_M,
     Box,
+    Screw,
     frame_boxes,
+    frame_plates,
+    frame_screws,
     h101_boxes,
     h101_insert_block,
+    h101_inside,
+    h101_screws,
+    horn_boxes,
     servo_box,
     servo_pocket,
 )
 from backend.fabrication._solid import KnuckleCut, knuckle_cuts, split_sdf
 
 MOUNTS = ("radial", "lateral+x", "lateral-x")
-"""Candidate parent-side mounts, in tie-break order."""
+"""Candidate parent-side frames, in tie-break order."""
+TURNS_RAD = (0.0, float(np.pi / 4), float(-np.pi / 4), float(np.pi / 2), float(-np.pi / 2))
+"""Candidate turns of the servo about the hinge from the parent's long axis, tie-break order."""
 
 
 @dataclass(frozen=True)
@@ -69,25 +74,19 @@ class FitConfig:
 
     min_enclosed: float = 0.25
     """Share of the servo box + 2 mm wall that must lie inside the parent's solid."""
-    min_backing: float = 0.3
-    """Share of an insert block that must lie inside the part it is screwed to."""
-    max_clash: float = 0.05
-    """Largest overlap of two joints' hardware in one segment, as a share of the smaller."""
+    min_backing: float = 0.98
+    """Share of a frame's insert walls (each insert with its 1 mm wall) that must lie inside
+    the part it is screwed to: all of them, less the lattice's sampling error (the
+    insert-wall check after carving asks the same of every insert, to 2 %)."""
     sample_pitch_m: float = 0.001
     """Lattice pitch of the points that measure the shares."""
+    turns: bool = True
+    """Try the servo turned about the hinge (``TURNS_RAD``); False: along the parent only."""
 
 
-@dataclass(frozen=True)
-class FabReason:
-    """Why a design cannot be built (or a part could not be made)."""
-
-    code: str
-    message: str
-    joint: str = ""
-    """The joint's name (its child segment, ``a1_s2``), or empty."""
-
-    def to_dict(self) -> dict:
-        return {"code": self.code, "message": self.message, "joint": self.joint}
+def pct(x: float) -> str:
+    """A share as a percentage with one decimal (so 24.8 % never reads as "25 % (needs 25 %)")."""
+    return f"{100.0 * x:.1f} %"
 
 
 @dataclass
@@ -101,23 +100,33 @@ class JointMount:
     joint_m: np.ndarray
     """(3,) joint position, world frame."""
     axis: np.ndarray
-    """(3,) unit hinge axis, world frame (positive rotation lifts the child by the right-hand rule)."""
+    """(3,) unit hinge axis, world frame (positive rotation by the right-hand rule)."""
     T_world_servo: np.ndarray
-    """(4, 4) servo frame (see :mod:`backend.fabrication._hardware`)."""
+    """(4, 4) servo frame (see :mod:`backend.fabrication._hardware`); z = ``axis``."""
     mount: str
     """``radial``, ``lateral+x`` or ``lateral-x``."""
     enclosed: float
     """Share of the servo box + 2 mm wall inside the parent."""
     backing: dict[str, float]
-    """Backing share of every candidate mount."""
+    """Backing share of every frame at the chosen turn."""
     hinge_backing: float
-    """Share of the H101 insert block inside the child."""
-    reasons: list[FabReason] = field(default_factory=list)
+    """Share of the H101 insert walls inside the child."""
+    candidates: int = 0
+    """Candidates that passed the share checks (of ``len(TURNS_RAD) * len(MOUNTS)``)."""
+    unused: tuple[str, ...] = ()
+    """Insert screws left out: their insert has no full wall in material (``MIN_INSERTS``)."""
+    turn_rad: float = 0.0
+    """Turn of the servo about the hinge from the parent's long axis."""
+    reasons: list[Reason] = field(default_factory=list)
 
     @property
     def family(self) -> str:
         """``radial`` or ``lateral`` (the BOM's frame)."""
         return "radial" if self.mount == "radial" else "lateral"
+
+    @property
+    def frame_name(self) -> str:
+        return "FPX330-S102" if self.mount == "radial" else "FPX330-S101"
 
     @property
     def fits(self) -> bool:
@@ -136,9 +145,24 @@ class JointMount:
     def h101_inserts(self) -> Box:
         return h101_insert_block(self.T_world_servo)
 
+    def screws(self) -> list[Screw]:
+        """Every screw the joint uses: the frame's (parent side), then the H101's (child
+        side); the ``unused`` ones are left out."""
+        return used_screws(self.T_world_servo, self.mount, self.unused)
+
     def parent_hardware(self) -> list[Box]:
-        """Everything fixed to the parent: servo body and frame plate."""
-        return [self.servo(), self.frame()[0]]
+        """Solid hardware fixed to the parent: servo case, frame plate, frame screws."""
+        heads = [b for s in self.screws() if s.side == "parent" for b in (s.head, s.shaft)]
+        return [self.servo(), *frame_plates(self.T_world_servo, self.mount), *heads]
+
+    def child_hardware(self) -> list[Box]:
+        """Solid hardware that turns with the child: H101, horn, idler, their screws."""
+        heads = [b for s in self.screws() if s.side == "child" for b in (s.head, s.shaft)]
+        return [*self.h101(), *horn_boxes(self.T_world_servo), *heads]
+
+    def child_keepout(self) -> Box:
+        """The inside of the H101's U (no child material there)."""
+        return h101_inside(self.T_world_servo)
 
     def to_dict(self) -> dict:
         return {
@@ -149,46 +173,163 @@ class JointMount:
             "axis": np.round(self.axis, 6).tolist(),
             "T_world_servo": np.round(self.T_world_servo, 6).tolist(),
             "mount": self.mount,
-            "frame": "FPX330-S102" if self.mount == "radial" else "FPX330-S101",
+            "frame": self.frame_name,
+            "turn_deg": round(float(np.rad2deg(self.turn_rad)), 3),
             "enclosed": round(self.enclosed, 4),
             "backing": {k: round(v, 4) for k, v in self.backing.items()},
             "hinge_backing": round(self.hinge_backing, 4),
+            "candidates_passing": self.candidates,
+            "unused_screws": list(self.unused),
             "fits": self.fits,
             "reasons": [r.to_dict() for r in self.reasons],
         }
 
 
-def _inside_share(part: Part, cuts: list[KnuckleCut], box: Box, pitch_m: float) -> float:
-    """Share of a box's volume inside the split ``part``."""
-    pts = box.sample_points(pitch_m)
+CABLE_ROOM_M = 15.0 * MM
+"""Length of side leg that must be clear of hardware for the fit check's cable-exit test."""
+CABLE_LEGS = ("-y", "+z", "-z")
+"""Directions (servo frame) a segment's cable channel may leave the servo's connector end by."""
+
+
+def cable_slots(T_world_servo: np.ndarray, leg: str, length_m: float) -> list[Box]:
+    """A segment's cable channel as slots (boxes, servo frame posed): from the connector
+    (middle of the bottom face) down to just past the case's pocket clearance, then ``leg``
+    (``-y`` on down the servo's axis, ``±z`` sideways along the hinge axis) for ``length_m``."""
+    w, t = CABLE_SLOT_M / MM
+    bottom = (SERVO_HORN_FROM_TOP_M - SERVO_SIZE_M[1]) / MM
+    top = bottom - CAVITY_CLEARANCE_M / MM - 0.2  # the side leg's upper face
+    n = length_m / MM
+    first = Box(
+        "cable_drop",
+        T_world_servo,
+        np.array([-w / 2, top - t, -t / 2]) * MM,
+        np.array([w / 2, bottom, t / 2]) * MM,
+    )
+    if leg == "-y":
+        side = Box(
+            "cable_leg",
+            T_world_servo,
+            np.array([-w / 2, top - t - n, -t / 2]) * MM,
+            np.array([w / 2, top - t, t / 2]) * MM,
+        )
+    else:
+        sz = 1.0 if leg == "+z" else -1.0
+        z0, z1 = sorted((sz * -t / 2, sz * n))
+        side = Box(
+            "cable_leg", T_world_servo, np.array([-w / 2, top - t, z0]) * MM, np.array([w / 2, top, z1]) * MM
+        )
+    return [first, side]
+
+
+def cable_exit_start(T_world_servo: np.ndarray, leg: str) -> tuple[np.ndarray, np.ndarray]:
+    """(world start point on the slot's axis, unit world direction) of ``leg``."""
+    R, o = T_world_servo[:3, :3], T_world_servo[:3, 3]
+    t = CABLE_SLOT_M[1]
+    bottom = SERVO_HORN_FROM_TOP_M - SERVO_SIZE_M[1]
+    y = bottom - CAVITY_CLEARANCE_M - 0.2 * MM - t / 2
+    u = {"-y": -R[:, 1], "+z": R[:, 2], "-z": -R[:, 2]}[leg]
+    return o + R @ np.array([0.0, y, 0.0]), u
+
+
+def used_screws(T: np.ndarray, mount: str, unused: tuple[str, ...]) -> list[Screw]:
+    """The frame's and the H101's screws without the ``unused`` ones."""
+    return [s for s in frame_screws(T, mount) + h101_screws(T) if s.name not in unused]
+
+
+def _wall_shares(part: Part, cuts: list[KnuckleCut], screws: list[Screw], pitch_m: float) -> dict[str, float]:
+    """Screw name → share of its insert wall inside the split ``part``."""
+    walls = [(s.name, s.insert_wall) for s in screws if s.insert_wall is not None]
+    pts = [b.sample_points(pitch_m) for _, b in walls]
+    inside = split_sdf(part, cuts, np.concatenate(pts)) < 0.0
+    out, k = {}, 0
+    for (name, _), p in zip(walls, pts, strict=True):
+        out[name] = float(np.mean(inside[k : k + len(p)]))
+        k += len(p)
+    return out
+
+
+def _inside_share(part: Part, cuts: list[KnuckleCut], boxes: list[Box], pitch_m: float) -> float:
+    """Share of the boxes' volume (sampled) inside the split ``part``."""
+    pts = np.concatenate([b.sample_points(pitch_m) for b in boxes])
     return float(np.mean(split_sdf(part, cuts, pts) < 0.0))
 
 
-def _overlap_share(a: list[Box], b: list[Box], pitch_m: float) -> float:
-    """Overlap volume of two box sets over the smaller set's volume (sampled)."""
-    pa = np.concatenate([x.sample_points(pitch_m) for x in a])
-    in_b = np.min(np.stack([x.sdf(pa) for x in b]), axis=0) < 0.0
-    va, vb = sum(x.volume_m3 for x in a), sum(x.volume_m3 for x in b)
-    return float(in_b.mean()) * va / min(va, vb)
-
-
-def servo_frame(joint_m: np.ndarray, axis: np.ndarray, parent_x: np.ndarray) -> np.ndarray:
-    """(4, 4) ``T_world_servo``: z = hinge axis, y = parent's long axis, horn at the joint."""
+def servo_frame(
+    joint_m: np.ndarray, axis: np.ndarray, parent_x: np.ndarray, turn_rad: float = 0.0
+) -> np.ndarray:
+    """(4, 4) ``T_world_servo``: z = hinge axis, y = the parent's long axis (toward the child)
+    turned by ``turn_rad`` about z, horn at the joint."""
     z = axis / np.linalg.norm(axis)
     y = parent_x - (parent_x @ z) * z
     y /= np.linalg.norm(y)
+    y = np.cos(turn_rad) * y + np.sin(turn_rad) * np.cross(z, y)
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = np.cross(y, z), y, z, joint_m
     return T
 
 
+def _world_aabbs(boxes: list[Box]) -> np.ndarray:
+    """(N, 2, 3) world bounding boxes (min, max) of oriented boxes."""
+    sel = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=bool)
+    out = np.empty((len(boxes), 2, 3))
+    for k, b in enumerate(boxes):
+        c = np.where(sel, b.hi, b.lo) @ b.T_world_box[:3, :3].T + b.T_world_box[:3, 3]
+        out[k, 0], out[k, 1] = c.min(axis=0), c.max(axis=0)
+    return out
+
+
+def box_overlap_m3(a: Box, b: Box) -> float:
+    """Exact intersection volume of two oriented boxes (manifold3d)."""
+    return float((a.to_manifold() ^ b.to_manifold()).volume())
+
+
+def first_clash(mine: list[Box], theirs: list[Box]) -> tuple[Box, Box, float] | None:
+    """The first pair (mine, theirs) overlapping by more than the tolerance, or None; only
+    pairs whose world bounding boxes overlap are intersected."""
+    if not mine or not theirs:
+        return None
+    a, b = _world_aabbs(mine), _world_aabbs(theirs)
+    near = np.all((a[:, None, 0] < b[None, :, 1]) & (b[None, :, 0] < a[:, None, 1]), axis=-1)
+    for i, j in np.argwhere(near):
+        v = box_overlap_m3(mine[i], theirs[j])
+        if v > COLLISION_TOL_M3:
+            return mine[i], theirs[j], v
+    return None
+
+
+@dataclass
+class _Candidate:
+    T: np.ndarray
+    turn: float
+    mount: str
+    enclosed: float
+    backing: dict[str, float]
+    hinge: float
+    reasons: list[Reason]
+    unused: tuple[str, ...] = ()
+
+    def margin(self, cfg: FitConfig) -> float:
+        """Least margin over the thresholds (insert counts as shares of the frame's inserts)."""
+        fam = "radial" if self.mount == "radial" else "lateral"
+        return min(
+            self.enclosed - cfg.min_enclosed,
+            self.backing[self.mount] - MIN_INSERTS[fam] / (6 if fam == "radial" else 4),
+            self.hinge - MIN_INSERTS["h101"] / 6,
+        )
+
+
 def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) -> list[JointMount]:
-    """Place a servo at every joint (appendage-major order) and run the fit check."""
+    """Place a servo at every joint (appendage-major, proximal first) and run the fit check."""
     cfg = config or FitConfig()
     skel = compiled.skeleton
     by_name = {p.name: p for p in compiled.parts}
     cuts = knuckle_cuts(compiled)
     mounts: list[JointMount] = []
+    placed: list[tuple[str, str, list[Box]]] = []
+    """(joint, side, hardware) of every joint placed so far."""
+    walls: dict[str, list[Box]] = {}
+    """Part name → insert walls placed in it so far."""
+    turns = TURNS_RAD if cfg.turns else (0.0,)
     for n, sf in enumerate(skel.segments):
         if sf.index == 0:
             parent_name = "root"
@@ -198,69 +339,156 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
             parent_x = skel.segments[n - 1].T_world_segment[:3, 0]
         name = f"a{sf.appendage}_s{sf.index}"
         parent, child = by_name[parent_name], by_name[name]
-        T = servo_frame(sf.joint_m, sf.hinge_axis_world, parent_x)
-        enclosed = _inside_share(parent, cuts, servo_pocket(T), cfg.sample_pitch_m)
-        backing = {m: _inside_share(parent, cuts, frame_boxes(T, m)[1], cfg.sample_pitch_m) for m in MOUNTS}
-        # Max over the candidates in tie-break order (radial first).
-        mount = max(MOUNTS, key=lambda m: (backing[m], -MOUNTS.index(m)))
-        hinge = _inside_share(child, cuts, h101_insert_block(T), cfg.sample_pitch_m)
+        axis = sf.hinge_axis_world / np.linalg.norm(sf.hinge_axis_world)
+        pitch = cfg.sample_pitch_m
+        cands: list[_Candidate] = []
+        for turn in turns:
+            T = servo_frame(sf.joint_m, axis, parent_x, turn)
+            enclosed = _inside_share(parent, cuts, [servo_pocket(T)], pitch)
+            hinge_walls = _wall_shares(child, cuts, h101_screws(T), pitch)
+            for m in MOUNTS:
+                frame_walls = _wall_shares(parent, cuts, frame_screws(T, m), pitch)
+                unused = tuple(n for n, v in {**frame_walls, **hinge_walls}.items() if v < cfg.min_backing)
+                backing = {m: sum(v >= cfg.min_backing for v in frame_walls.values()) / len(frame_walls)}
+                hinge = sum(v >= cfg.min_backing for v in hinge_walls.values()) / len(hinge_walls)
+                c = _Candidate(T, turn, m, enclosed, backing, hinge, [], unused)
+                c.reasons = _fit_reasons(name, parent_name, c, cfg)
+                cands.append(c)
+        # Best least margin first; ties keep the earlier candidate (smaller turn, radial).
+        order = sorted(
+            range(len(cands)), key=lambda i: (bool(cands[i].reasons), -round(cands[i].margin(cfg), 9), i)
+        )
+        fitting = [cands[i] for i in order if not cands[i].reasons]
+        best = cands[order[0]]
+        for c in fitting:
+            c.reasons = _clash_reasons(name, c, placed) or _cable_reasons(name, parent_name, c, placed, walls)
+            if not c.reasons:
+                best = c
+                break
+        else:
+            if fitting:
+                best = fitting[0]
         jm = JointMount(
             name=name,
             parent=parent_name,
             child=name,
             joint_m=sf.joint_m.copy(),
-            axis=sf.hinge_axis_world / np.linalg.norm(sf.hinge_axis_world),
-            T_world_servo=T,
-            mount=mount,
-            enclosed=enclosed,
-            backing=backing,
-            hinge_backing=hinge,
+            axis=axis,
+            T_world_servo=best.T,
+            mount=best.mount,
+            turn_rad=best.turn,
+            enclosed=best.enclosed,
+            backing=dict(best.backing),
+            hinge_backing=best.hinge,
+            candidates=len(fitting),
+            unused=best.unused,
+            reasons=list(best.reasons),
         )
-        if enclosed < cfg.min_enclosed:
-            jm.reasons.append(
-                FabReason(
-                    "servo_not_enclosed",
-                    f"joint {name}: only {enclosed:.0%} of the servo and its 2 mm wall lie inside "
-                    f"{parent_name} (needs {cfg.min_enclosed:.0%})",
-                    name,
-                )
-            )
-        if backing[mount] < cfg.min_backing:
-            jm.reasons.append(
-                FabReason(
-                    "frame_not_backed",
-                    f"joint {name}: {parent_name} backs at best {backing[mount]:.0%} of the frame's "
-                    f"inserts ({mount}; needs {cfg.min_backing:.0%})",
-                    name,
-                )
-            )
-        if hinge < cfg.min_backing:
-            jm.reasons.append(
-                FabReason(
-                    "hinge_frame_not_backed",
-                    f"joint {name}: {name} backs only {hinge:.0%} of the hinge frame's inserts "
-                    f"(needs {cfg.min_backing:.0%})",
-                    name,
-                )
-            )
         mounts.append(jm)
-    by_joint = {m.name: m for m in mounts}
-    for m in mounts:
-        a, k = m.name[1:].split("_s")
-        nxt = by_joint.get(f"a{a}_s{int(k) + 1}")
-        if nxt is None:
-            continue
-        mine = m.h101()
-        theirs = [nxt.servo(), nxt.frame()[0]]
-        share = _overlap_share(theirs, mine, cfg.sample_pitch_m)
-        if share > cfg.max_clash:
-            nxt.reasons.append(
-                FabReason(
-                    "hardware_clash",
-                    f"joint {nxt.name}: its servo and frame overlap joint {m.name}'s hinge frame by "
-                    f"{share:.0%} inside {m.child} (segment too short for two servos; "
-                    f"allowed {cfg.max_clash:.0%})",
-                    nxt.name,
-                )
-            )
+        placed.append((name, "parent", jm.parent_hardware()))
+        placed.append((name, "child", jm.child_hardware()))
+        for sc in jm.screws():
+            if sc.insert_wall is not None:
+                walls.setdefault(parent_name if sc.side == "parent" else name, []).append(sc.insert_wall)
     return mounts
+
+
+def _fit_reasons(name: str, parent_name: str, c: _Candidate, cfg: FitConfig) -> list[Reason]:
+    out = []
+    if c.enclosed < cfg.min_enclosed:
+        out.append(
+            Reason(
+                "servo_not_enclosed",
+                f"joint {name}: {pct(c.enclosed)} of the servo and its 2 mm wall lie inside "
+                f"{parent_name}, below the {pct(cfg.min_enclosed)} that holds it",
+                (name,),
+            )
+        )
+    fam = "radial" if c.mount == "radial" else "lateral"
+    n_frame = 6 if fam == "radial" else 4
+    have = round(c.backing[c.mount] * n_frame)
+    if have < MIN_INSERTS[fam]:
+        out.append(
+            Reason(
+                "frame_not_backed",
+                f"joint {name}: {parent_name} has material for {have} of the {c.mount} frame's "
+                f"{n_frame} inserts with their 1 mm wall; it needs {MIN_INSERTS[fam]}",
+                (name,),
+            )
+        )
+    have_h = round(c.hinge * 6)
+    if have_h < MIN_INSERTS["h101"]:
+        out.append(
+            Reason(
+                "hinge_frame_not_backed",
+                f"joint {name}: {name} has material for {have_h} of the hinge frame's 6 inserts "
+                f"with their 1 mm wall; it needs {MIN_INSERTS['h101']}",
+                (name,),
+            )
+        )
+    return out
+
+
+def _clash_reasons(name: str, c: _Candidate, placed: list[tuple[str, str, list[Box]]]) -> list[Reason]:
+    T, m = c.T, c.mount
+    screws = used_screws(T, m, c.unused)
+    parent_side = [servo_box(T), *frame_plates(T, m)] + [
+        b for s in screws if s.side == "parent" for b in (s.head, s.shaft)
+    ]
+    child_side = [*h101_boxes(T), *horn_boxes(T)] + [
+        b for s in screws if s.side == "child" for b in (s.head, s.shaft)
+    ]
+    own = first_clash(parent_side, child_side)
+    if own is not None:
+        a, b, v = own
+        return [
+            Reason(
+                "hardware_clash",
+                f"joint {name}: its {a.name} and its {b.name} overlap by {v * 1e9:.0f} mm³ at rest",
+                (name,),
+            )
+        ]
+    for other, _side, boxes in placed:
+        hit = first_clash(parent_side + child_side, boxes)
+        if hit is not None:
+            a, b, v = hit
+            return [
+                Reason(
+                    "hardware_clash",
+                    f"joint {name}: its {a.name} overlaps joint {other}'s {b.name} by {v * 1e9:.0f} mm³ "
+                    "at rest (no room for both servos)",
+                    (name, other),
+                )
+            ]
+    return []
+
+
+def _cable_reasons(
+    name: str,
+    parent_name: str,
+    c: _Candidate,
+    placed: list[tuple[str, str, list[Box]]],
+    walls: dict[str, list[Box]],
+) -> list[Reason]:
+    """``cable_no_room``: no leg from below the servo keeps a cable channel clear of the
+    hardware and insert walls already in the parent (its own frame's inserts included) for
+    :data:`CABLE_ROOM_M`. The root's servos also run to the hub; that path is checked later."""
+    if parent_name == "root":
+        return []
+    own = [
+        s.insert_wall
+        for s in used_screws(c.T, c.mount, c.unused)
+        if s.side == "parent" and s.insert_wall is not None
+    ]
+    theirs = [b for joint, side, boxes in placed if joint == parent_name and side == "child" for b in boxes]
+    avoid = own + theirs + walls.get(parent_name, [])
+    if any(first_clash(cable_slots(c.T, leg, CABLE_ROOM_M), avoid) is None for leg in CABLE_LEGS):
+        return []
+    return [
+        Reason(
+            "cable_no_room",
+            f"joint {name}: no cable channel leaves its servo in {parent_name} clear of the hinge "
+            "frame and inserts already there",
+            (name,),
+        )
+    ]

@@ -5,10 +5,11 @@ turned in steps of ``step_rad`` alternately in the + and − directions from the
 (the design's pose, angle 0). At angle θ a child point x sits at
 ``joint + R(axis, θ)(x − joint)``. At every step:
 
-- the child loses the material that would lie in the parent or in the parent-side
-  hardware (the servo body and its frame plate, each grown by the cavity clearance);
-- the parent loses the material that the child or the child-side hardware (the H101
-  hinge frame, grown likewise) would occupy;
+- the child loses the material that would lie in the parent or in the hardware fixed to
+  the parent (servo case, frame plate, screws, and the parent's own hinge frame), each
+  grown by the cavity clearance;
+- the parent loses the material that the child or the hardware turning with it (H101,
+  horn, idler, their screws, and the servos held in the child) would occupy;
 
 as SDF differences with a margin ``clearance + r θ_step / 2`` (``r`` the point's distance
 from the hinge axis): a point that clears the other part by that much at two consecutive
@@ -20,12 +21,15 @@ A direction stops before the step that would make either part lose more than
 ``max_loss`` of its volume (measured from the rest pose, after the hardware clearance at
 rest) or break it into pieces (a second 6-connected piece of at least
 ``min_piece_share`` of the largest; smaller crumbs are cleared afterwards), or that
-would let the hardware go loose (``hold``: the sweep may lower the fit check's shares, the servo
-box + wall in the parent and the two insert blocks in material, by no more than the
-margin the fit check found above ``min_enclosed`` / ``min_backing``; a wide child turning
-about its hinge otherwise eats the parent's walls beside the servo). The last accepted angles are the
-joint limits. A direction also stops at ``max_rad``. Only the child is turned, not the
-chain beyond it (its own joints are swept on their own).
+would let the hardware go loose (``hold``: the sweep may lower the servo box + wall's share
+in the parent by no more than the margin the fit check found above ``min_enclosed``, and
+may not remove any material from an insert's 1 mm wall, of this joint or any other in the
+two parts; a wide child turning about its hinge otherwise eats the walls beside the servo).
+The last accepted angles are the
+*material* limits. A direction also stops at ``max_rad``. Only the child is turned here;
+:mod:`backend.fabrication._assembly` then sweeps the whole distal chain with every part and
+piece of hardware as manifold solids, and the kit's joint limits are where that finds
+nothing colliding (at most these).
 """
 
 from __future__ import annotations
@@ -55,8 +59,6 @@ class SweepConfig:
     """Gap kept between moving and static material on top of the step margin."""
     min_enclosed: float = FitConfig.min_enclosed
     """The fit check's servo enclosure, kept through the sweep (see module docstring)."""
-    min_backing: float = FitConfig.min_backing
-    """The fit check's insert-block backing, kept through the sweep."""
     hold_pitch_m: float = 0.0015
     """Pitch of the points that measure enclosure and backing during the sweep."""
 
@@ -87,6 +89,11 @@ class JointSweep:
     stop_upper: str = ""
     child_removed_m3: float = 0.0
     parent_removed_m3: float = 0.0
+    material_lower_rad: float | None = None
+    """The material sweep's own limit when the assembly check (``_assembly``) narrowed it."""
+    material_upper_rad: float | None = None
+    checked_angles: int = 0
+    """Angles the assembly check intersected (steps and half-steps)."""
 
     def to_dict(self) -> dict:
         return {
@@ -97,6 +104,9 @@ class JointSweep:
             "stop_upper": self.stop_upper,
             "child_removed_m3": self.child_removed_m3,
             "parent_removed_m3": self.parent_removed_m3,
+            "material_lower_rad": self.material_lower_rad,
+            "material_upper_rad": self.material_upper_rad,
+            "checked_angles": self.checked_angles,
             "steps": [
                 {
                     "angle_rad": round(s.angle_rad, 6),
@@ -152,13 +162,27 @@ class _Side:
 
 
 def sweep_joint(
-    parent: PartField, child: PartField, mount: JointMount, *, config: SweepConfig | None = None
+    parent: PartField,
+    child: PartField,
+    mount: JointMount,
+    *,
+    static_hardware: list[Box] | None = None,
+    moving_hardware: list[Box] | None = None,
+    protect_parent: list[Box] | None = None,
+    protect_child: list[Box] | None = None,
+    config: SweepConfig | None = None,
 ) -> JointSweep:
-    """Sweep one joint (fields edited in place); see the module docstring."""
+    """Sweep one joint (fields edited in place); see the module docstring.
+
+    ``static_hardware``: every hardware box fixed to the parent (default: this joint's
+    parent side); ``moving_hardware``: every box that turns with the child (default: this
+    joint's child side), e.g. the next joint's servo in the child. ``protect_parent`` /
+    ``protect_child``: the insert walls in each part (default: this joint's), which no step
+    may eat into."""
     cfg = config or SweepConfig()
     p0, axis = mount.joint_m, mount.axis
-    static = [b.grown(cfg.clearance_m) for b in mount.parent_hardware()]
-    moving = [b.grown(cfg.clearance_m) for b in mount.h101()]
+    static = [b.grown(cfg.clearance_m) for b in (static_hardware or mount.parent_hardware())]
+    moving = [b.grown(cfg.clearance_m) for b in (moving_hardware or mount.child_hardware())]
     cs = _Side(child, p0, axis, None)
     reach = float(np.max(np.linalg.norm(cs.pts - p0, axis=1))) + 2 * child.pitch_m if len(cs.pts) else 0.0
     reach = max(
@@ -187,26 +211,27 @@ def sweep_joint(
         sizes = pf.components()
         return int(np.count_nonzero(sizes >= cfg.min_piece_share * sizes[0])) if len(sizes) else 0
 
-    # What holds the hardware: the servo's pocket and the frame's insert block in the
-    # parent, the hinge frame's insert block in the child.
+    # What holds the hardware: the servo's pocket in the parent, and every insert wall in
+    # either part (all joints' inserts: a swept child may not eat a neighbour's either).
     servo_pts = servo_pocket(mount.T_world_servo).sample_points(cfg.hold_pitch_m)
-    frame_pts = mount.frame()[1].sample_points(cfg.hold_pitch_m)
-    hinge_pts = mount.h101_inserts().sample_points(cfg.hold_pitch_m)
+    pw = protect_parent if protect_parent is not None else [mount.frame()[1]]
+    cw = protect_child if protect_child is not None else [mount.h101_inserts()]
+    frame_pts = np.concatenate([b.sample_points(cfg.hold_pitch_m) for b in pw]) if pw else np.zeros((0, 3))
+    hinge_pts = np.concatenate([b.sample_points(cfg.hold_pitch_m) for b in cw]) if cw else np.zeros((0, 3))
 
     def shares() -> np.ndarray:
         return np.array(
             [
                 np.mean(parent.sample(servo_pts) < 0),
-                np.mean(parent.sample(frame_pts) < 0),
-                np.mean(child.sample(hinge_pts) < 0),
+                np.mean(parent.sample(frame_pts) < 0) if len(frame_pts) else 1.0,
+                np.mean(child.sample(hinge_pts) < 0) if len(hinge_pts) else 1.0,
             ]
         )
 
-    # The sweep may spend the fit check's margin over its thresholds, no more. Bounds are
-    # taken from the lattice shares after the rest-pose clearance (whose H101 slots are part
-    # of the design), so lattice-vs-SDF differences do not count as losses.
-    fit = np.array([mount.enclosed, mount.backing.get(mount.mount, 1.0), mount.hinge_backing])
-    margin = np.maximum(fit - np.array([cfg.min_enclosed, cfg.min_backing, cfg.min_backing]), 0.0)
+    # The sweep may spend the fit check's enclosure margin, and none of the insert walls.
+    # Bounds are taken from the lattice shares after the rest-pose clearance (whose H101
+    # slots are part of the design), so lattice-vs-SDF differences do not count as losses.
+    margin = np.array([max(mount.enclosed - cfg.min_enclosed, 0.0), 0.0, 0.0])
 
     # Rest pose: clear the hardware and keep the clearance (no step margin at angle 0).
     new_c, new_p = proposal(0.0, 0.0)

@@ -17,11 +17,11 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
-from backend.fabrication._hardware import SERVO_STALL_TORQUE_NM
+from backend.fabrication._hardware import SERVO_NO_LOAD_SPEED_RAD_S, SERVO_STALL_TORQUE_NM
 from backend.fabrication._mass import MassProperties
 
-SERVO_SPEED_RAD_S = 103.0 * 2 * np.pi / 60.0
-"""No-load speed at 5 V (103 rev/min)."""
+SERVO_SPEED_RAD_S = SERVO_NO_LOAD_SPEED_RAD_S
+"""No-load speed at 5 V (103 rev/min), the joints' velocity limit."""
 
 
 @dataclass(frozen=True)

@@ -28,3 +28,38 @@ COARSE = dataclasses.replace(
     PRESETS["preview"], pitch_m=0.003, sweep=SweepConfig(step_rad=float(np.deg2rad(15.0)))
 )
 """Test config: 3 mm lattice, 15° sweep steps (fast; the same code paths as ``print``)."""
+
+
+def paper_hand() -> Design:
+    """The paper-like 15-joint hand: five appendages of three 6 cm segments with 4 cm
+    sections (hinges alternating lateral/normal) on 3 cm spokes round a 5 cm hub. (The
+    paper's 4.5 cm segments cannot hold two servos with the modelled frames: a hinge frame's
+    inserts end 26 mm past its joint, the next servo's frame inserts start 34 mm before its
+    own, so in-line servos need 60 mm.)"""
+    from backend.design import Hub, Spoke
+
+    az = np.linspace(-np.pi, np.pi, 6)[:-1] + 0.3
+    spokes = tuple(
+        Spoke(
+            azimuth_rad=float(a),
+            activation=1.0,
+            elevation=0.3,
+            radius_m=0.03,
+            length_m=0.08,
+            web_radius=1.0,
+            web_reach=0.7,
+        )
+        for a in az
+    )
+    arms = tuple(
+        tuple(
+            segment(
+                length_m=0.06, width_m=0.04, depth_m=0.04, hinge_axis="lateral" if k % 2 == 0 else "normal"
+            )
+            for k in range(3)
+        )
+        for _ in range(5)
+    )
+    return Design(
+        hub=Hub(aspect=1.0, ring_fraction=0.5, radius_m=0.05, infill=4.0), spokes=spokes, appendages=arms
+    )

@@ -2,23 +2,33 @@ import numpy as np
 import pytest
 
 from backend.fabrication._hardware import (
-    INSERTS_PER_ACTUATOR,
+    M3_HEAD_H_M,
     Box,
     frame_boxes,
+    frame_plates,
+    frame_screws,
     h101_boxes,
     h101_insert_block,
+    h101_inside,
+    h101_screws,
+    horn_boxes,
     insert_sites,
     printed_mass_kg,
     servo_box,
 )
+from backend.fabrication._mount import box_overlap_m3
 
 
-def test_servo_box_is_the_xl330_with_the_horn_10mm_below_the_top():
+def test_servo_box_is_the_xl330_case_with_the_horn_9_5mm_below_the_top():
     b = servo_box(np.eye(4))
-    np.testing.assert_allclose(b.size_m, [0.020, 0.034, 0.026])
-    np.testing.assert_allclose(b.hi[1], 0.010)
-    np.testing.assert_allclose(b.lo[1], -0.024)
-    assert b.volume_m3 == pytest.approx(0.020 * 0.034 * 0.026)
+    # 20 x 34 x 23 mm case (the e-Manual's 26 mm includes the 3 mm horn).
+    np.testing.assert_allclose(b.size_m, [0.020, 0.034, 0.023])
+    np.testing.assert_allclose([b.lo[1], b.hi[1]], [-0.0245, 0.0095])
+    horn, idler = horn_boxes(np.eye(4))
+    np.testing.assert_allclose([horn.lo[2], horn.hi[2]], [0.0115, 0.0145])
+    np.testing.assert_allclose([idler.lo[2], idler.hi[2]], [-0.0145, -0.0115])
+    # Over horn and idler the servo is 29 mm deep (the drawing's 3 + 23 + 3).
+    assert horn.hi[2] - idler.lo[2] == pytest.approx(0.029)
 
 
 def test_box_sdf_hand_cases_in_a_moved_frame():
@@ -49,36 +59,53 @@ def test_box_inertia_is_the_solid_box_formula_rotated():
     np.testing.assert_allclose(inertia, np.diag([10.0, 13.0, 5.0]), atol=1e-12)
 
 
-def test_frames_sit_on_the_servo_faces_and_h101_wraps_the_top():
+def test_frames_sit_on_the_servo_and_the_h101_turns_clear_of_it():
     T = np.eye(4)
     servo = servo_box(T)
     plate, block = frame_boxes(T, "radial")
     assert plate.hi[1] == pytest.approx(servo.lo[1])  # under the bottom face
-    assert block.hi[1] == pytest.approx(plate.lo[1])
-    side, sblock = frame_boxes(T, "lateral-x")
+    strips = frame_plates(T, "radial")
+    assert len(strips) == 2 and all(abs(s.centre_world_m[0]) > 0.006 for s in strips)  # connector gap
+    side, _ = frame_boxes(T, "lateral-x")
     assert side.hi[0] == pytest.approx(servo.lo[0])
-    assert sblock.hi[0] == pytest.approx(side.lo[0])
+    assert side.lo[1] < servo.lo[1]  # reaches below the case: its screws sit there
     plates = h101_boxes(T)
     assert {p.name for p in plates} == {"h101_side_pos", "h101_side_neg", "h101_base"}
     base = next(p for p in plates if p.name == "h101_base")
-    assert base.lo[1] > servo.hi[1]  # a gap over the top face
-    for p in plates:  # never inside the servo
-        assert np.all(servo.sdf(p.sample_points(0.001)) > 0)
-    assert h101_insert_block(T).lo[1] == pytest.approx(base.hi[1])
+    assert base.lo[1] == pytest.approx(0.016)
+    # The case's top corners turn on a 13.8 mm radius; the child's screw heads (inside the U,
+    # under the base plate) start 16 - 1.65 = 14.35 mm from the axis: clear at every angle.
+    corner = np.hypot(0.010, 0.0095)
+    heads = [s.head for s in h101_screws(T) if s.name.startswith("h101_screw")]
+    assert len(heads) == 6
+    assert min(h.lo[1] for h in heads) == pytest.approx(0.016 - M3_HEAD_H_M)
+    assert min(h.lo[1] for h in heads) > corner + 0.0005
+    for p in [*plates, *horn_boxes(T)]:
+        assert box_overlap_m3(p, servo) < 1e-12
+    inside = h101_inside(T)
+    assert inside.hi[1] == pytest.approx(base.lo[1])
+    assert h101_insert_block(T).lo[1] == pytest.approx(base.hi[1] + 0.0005)
     with pytest.raises(ValueError, match="unknown mount"):
         frame_boxes(T, "diagonal")
 
 
-@pytest.mark.parametrize("mount", ["h101", "radial", "lateral+x", "lateral-x"])
-def test_six_insert_sites_per_side_point_out_of_the_servo(mount):
+@pytest.mark.parametrize(("mount", "n"), [("h101", 6), ("radial", 6), ("lateral+x", 4), ("lateral-x", 4)])
+def test_insert_sites_point_out_of_the_servo_and_screw_heads_stay_off_it(mount, n):
     T = np.eye(4)
     mouths, dirs = insert_sites(T, mount)
-    assert mouths.shape == dirs.shape == (6, 3)
-    assert 2 * len(mouths) == INSERTS_PER_ACTUATOR
+    assert mouths.shape == dirs.shape == (n, 3)
     servo = servo_box(T)
     # Going into the material moves away from the servo.
     assert np.all(servo.sdf(mouths + 0.003 * dirs) > servo.sdf(mouths))
     np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0)
+    screws = h101_screws(T) if mount == "h101" else frame_screws(T, mount)
+    for s in screws:
+        assert box_overlap_m3(s.head, servo) < 1e-12, s.name
+        if mount != "h101":  # a frame screw's driver passes beside or below the case
+            assert box_overlap_m3(s.access, servo) < 1e-12, s.name
+    # Inserts 7 mm apart or more: the 1 mm walls of neighbours do not cut each other's hole.
+    d = np.linalg.norm(mouths[:, None] - mouths[None], axis=-1) + np.eye(n)
+    assert d.min() >= 0.007 - 1e-9
 
 
 def test_printed_mass_is_shell_plus_infill_capped_at_solid():

@@ -28,6 +28,9 @@ EXPECTED_FILES = {
     "parts/root.stl",
     "parts/a0_s0.stl",
     "parts/a0_s1.stl",
+    "print/root.stl",
+    "print/a0_s0.stl",
+    "print/a0_s1.stl",
 }
 
 
@@ -48,7 +51,8 @@ def _manifold(mesh):
 
 def test_kit_has_every_file_and_watertight_stls_in_millimetres(two_joint_kit):
     kit = two_joint_kit
-    assert not kit.rejected and kit.reasons == []
+    assert not kit.rejected and kit.reasons == ()
+    assert all(c.passed for c in kit.checks) and len(kit.checks) == 6
     assert set(kit.files) == EXPECTED_FILES
     for name, part in kit.parts.items():
         stl = trimesh.load(io.BytesIO(kit.files[f"parts/{name}.stl"]), file_type="stl")
@@ -60,6 +64,25 @@ def test_kit_has_every_file_and_watertight_stls_in_millimetres(two_joint_kit):
         assert part.volume_m3 < part.uncarved.volume
         assert part.pla_g == pytest.approx(printed_mass_kg(part.volume_m3, part.carved.area) * 1000, rel=1e-6)
         assert part.pla_g <= 1.24 * part.volume_m3 * 1e6 * (1 + 1e-9)
+
+
+def test_print_files_lie_flat_on_the_bed_and_are_the_same_parts(two_joint_kit):
+    kit = two_joint_kit
+    for name, part in kit.parts.items():
+        flat = trimesh.load(io.BytesIO(kit.files[f"print/{name}.stl"]), file_type="stl")
+        assert flat.is_watertight
+        assert flat.volume == pytest.approx(part.volume_m3 * 1e9, rel=1e-4)
+        lo, hi = flat.bounds
+        np.testing.assert_allclose(lo, 0.0, atol=1e-3)  # on the bed, in the corner
+        assert hi[0] >= hi[1]  # long side along the bed's x
+        np.testing.assert_allclose(hi / 1000, part.layout.size_m, atol=1e-6)
+        assert part.layout.fits_bed
+        # Something lies in the first layer (0.3 mm): at least 0.5 cm² of faces, so a slicer
+        # finds extrusions there without re-orienting.
+        low = flat.triangles[:, :, 2].max(axis=1) < 0.3
+        assert flat.area_faces[low].sum() == pytest.approx(part.layout.first_layer_area_m2 * 1e6, rel=1e-3)
+        assert part.layout.first_layer_area_m2 > 5e-5, name
+        assert part.layout.support_g >= 0.0
 
 
 def test_parts_do_not_intersect_anywhere_inside_their_limits(two_joint_kit):
@@ -117,7 +140,7 @@ def test_mjcf_compiles_with_servos_and_a_passive_simulation_stays_finite(two_joi
     model = mujoco.MjModel.from_xml_path(str(root / "robot.xml"))
     assert model.nu == 2 and model.njnt == 2
     np.testing.assert_allclose(model.actuator_gainprm[:, 0], 3.0)
-    np.testing.assert_allclose(model.actuator_biasprm[:, :3], [[0, -3.0, -0.1]] * 2)
+    np.testing.assert_allclose(model.actuator_biasprm[:, :2], [[0, -3.0]] * 2)  # kv: SIM's servo model
     np.testing.assert_allclose(model.actuator_forcerange, [[-0.52, 0.52]] * 2)
     np.testing.assert_allclose(model.actuator_ctrlrange, model.jnt_range)
     # Collision through convex pieces; the full meshes only show.
@@ -138,6 +161,8 @@ def test_link_masses_add_up_to_pla_and_hardware(two_joint_kit):
     kit = two_joint_kit
     total = sum(p.link_mass.mass_kg for p in kit.parts.values())
     pla = sum(p.pla_g for p in kit.parts.values()) / 1000
+    # Every insert of both joints is used (6 in the S102's flanges, 6 behind the H101).
+    assert all(m.unused == () for m in kit.mounts)
     hardware = 2 * (SERVO_MASS_KG + H101_MASS_KG + S102_MASS_KG + 12 * INSERT_MASS_KG)
     assert total == pytest.approx(pla + hardware, rel=1e-9)
     # The root carries the first servo: its COM moves toward the spoke (+x).
@@ -148,21 +173,45 @@ def test_kit_json_bom_and_readme_describe_the_kit(two_joint_kit):
     kit = two_joint_kit
     doc = json.loads(kit.files["kit.json"])
     assert doc["rejected"] is False and doc["reasons"] == []
-    assert doc["units"] == {"stl": "mm", "urdf": "m", "mjcf": "m", "angles": "rad"}
+    assert [c["name"] for c in doc["checks"]] == [
+        "rest_overlap",
+        "screw_access",
+        "insert_walls",
+        "cable_routes",
+        "joint_sweep",
+        "print_bed",
+    ]
+    assert doc["units"]["stl"] == "mm" and doc["units"]["urdf"] == "m" and doc["units"]["angles"] == "rad"
     assert doc["config"]["pitch_m"] == pytest.approx(0.003)
     assert [j["name"] for j in doc["joints"]] == ["a0_s0", "a0_s1"]
-    for j in doc["joints"]:
+    for i, (j, kj) in enumerate(zip(doc["joints"], kit.joints, strict=True)):
         assert j["mount"] == "radial" and j["frame"] == "FPX330-S102"
+        assert j["servo_id"] == i + 1 and j["assembly_step"] == i + 1
         assert j["lower_rad"] < 0 < j["upper_rad"]
+        assert j["lower_deg"] == pytest.approx(np.rad2deg(j["lower_rad"]), abs=0.01)
+        # Ticks: 2048 at rest, 4096 per turn, rounded inward; the horn faces +axis here.
+        assert j["servo_sign"] == 1
+        assert j["min_position_tick"] == int(np.ceil(2048 + kj.lower_rad * 4096 / (2 * np.pi) - 1e-9))
+        assert j["max_position_tick"] == int(np.floor(2048 + kj.upper_rad * 4096 / (2 * np.pi) + 1e-9))
+        assert kj.lower_rad == kit.sweeps[kj.name].lower_rad
+        assert "horn toward world" in j["horn_side"] and "every other joint at rest" in j["limit_basis"]
         assert np.asarray(j["T_world_servo"]).shape == (4, 4)
+        assert {c["exit"] for c in j["cables"]} == ({"hub", "surface"} if i == 0 else {"surface"})
     assert {p["name"] for p in doc["parts"]} == {"root", "a0_s0", "a0_s1"}
     assert all(p["pla_g"] > 0 and p["volume_cm3"] > 0 and p["watertight"] for p in doc["parts"])
+    assert all(p["print"]["fits_bed"] for p in doc["parts"])
     csv_lines = kit.files["bom.csv"].decode().splitlines()
     assert csv_lines[0] == "item,unit_usd,quantity,cost_usd" and csv_lines[-1].startswith("total,")
     assert "FPX330-S102 Base Frame (Radial),2.5000,2,5.00" in csv_lines
+    assert "M3 x 8 mm Button Head Screw (ISO 7380),0.0799,24,1.92" in csv_lines
+    assert "5 V 20 A Power Supply,24.9900,1,24.99" in csv_lines
     readme = kit.files["README.md"].decode()
-    assert "millimetres" in readme and "metres" in readme
-    assert len(kit.hardware()) == 2 * 7
+    assert "millimetres" in readme and "metres" in readme and "print/*.stl" in readme
+    assert "| 1 | a0_s0 | 1 | root → a0_s0 | FPX330-S102 |" in readme
+    assert "every other joint at its rest pose" in readme
+    # Per joint: servo case, two S102 strips, 6 frame screws (head + shaft); H101 (3 plates),
+    # horn, idler, 6 child screws and 8 horn screws (head + shaft).
+    assert len(kit.hardware()) == 2 * (1 + 2 + 12 + 3 + 2 + 12 + 16)
     with pytest.raises(KeyError, match="no joint 'a9_s9'"):
         kit.joint_transform("a9_s9", 0.1)
     # Turning by 90° about the first hinge (+y through the joint) takes the child's +x to -z.
@@ -186,7 +235,7 @@ def test_progress_reports_every_stage_in_order(two_joint_design):
     seen = []
     build_kit(two_joint_design, config=COARSE, progress=lambda s, f: seen.append((s, f)))
     stages = list(dict.fromkeys(s for s, _ in seen))
-    assert stages == ["compile", "fit", "mesh", "sweep", "carve", "export"]
+    assert stages == ["compile", "fit", "mesh", "sweep", "carve", "check", "export"]
     assert all(0.0 <= f <= 1.0 for _, f in seen)
     assert seen[-1] == ("export", 1.0)
 
@@ -194,10 +243,10 @@ def test_progress_reports_every_stage_in_order(two_joint_design):
 def test_a_design_whose_servo_does_not_fit_is_rejected_with_the_joint():
     kit = build_kit(arm_design([segment(), segment(width_m=0.01, depth_m=0.01)]), config=COARSE)
     assert kit.rejected
-    assert {r.joint for r in kit.reasons} == {"a0_s1"}
+    assert {r.parts for r in kit.reasons} == {("a0_s1",)}
     assert set(kit.files) == {"kit.json"}
     doc = json.loads(kit.files["kit.json"])
-    assert doc["rejected"] is True and doc["reasons"][0]["joint"] == "a0_s1"
+    assert doc["rejected"] is True and doc["reasons"][0]["parts"] == ["a0_s1"]
     assert kit.parts == {} and kit.bom is None
 
 

@@ -18,8 +18,15 @@ KNOWN = {
     "frame_not_backed",
     "hinge_frame_not_backed",
     "hardware_clash",
+    "cable_no_room",
     "joint_locked",
     "part_split",
+    "assembly_overlap",
+    "screw_unreachable",
+    "insert_without_wall",
+    "cable_blocked",
+    "cable_too_short",
+    "part_too_big",
 }
 
 

@@ -35,40 +35,67 @@ def test_mesh_mass_is_the_box_formula_at_the_printed_density():
     assert box.density == 1.0  # the caller's mesh is untouched
 
 
+PAPER_ITEMS = {
+    "XL330-M288-T Actuator",
+    "FPX330-H101 Hinge Frame with Idler",
+    "FPX330-S102 Base Frame (Radial)",
+    "FPX330-S101 Side Frame (Lateral)",
+    "Robot Cable-X3P 180 mm (included with actuator)",
+    "U2D2 USB Converter",
+    "U2D2 Power Hub Board Set",
+    "M3 Heat-Set Insert (M3 x 6 mm 5 mm OD)",
+    "PLA Filament (g)",
+}
+
+
 @pytest.mark.parametrize(
     ("radial", "lateral", "pla_g", "dollars"),
     [(7, 8, 223, 578), (10, 0, 219, 406), (1, 8, 99, 370), (5, 5, 103, 404), (7, 8, 245, 579)],
 )
 def test_bom_goldens_from_the_paper(radial, lateral, pla_g, dollars):
     bom = bill_of_materials(n_radial=radial, n_lateral=lateral, pla_g=pla_g)
-    assert round(bom.total_usd) == dollars
+    # The paper's items at the paper's 12 inserts per joint give its totals; the screws,
+    # the 5 V supply and support material come on top.
+    assert round(sum(r.cost_usd for r in bom.rows if r.item in PAPER_ITEMS)) == dollars
+    n = radial + lateral
+    extra = {r.item: r for r in bom.rows if r.item not in PAPER_ITEMS}
+    assert extra["M3 x 8 mm Button Head Screw (ISO 7380)"].quantity == 12 * n
+    # 1.47 A stall per servo at 5 V, 25 % headroom, 20 A units.
+    assert extra["5 V 20 A Power Supply"].quantity == int(np.ceil(n * 1.47 * 1.25 / 20))
 
 
 def test_bom_csv_has_the_exact_columns_part_numbers_and_a_total_row():
-    bom = bill_of_materials(n_radial=7, n_lateral=8, pla_g=223)
+    bom = bill_of_materials(n_radial=7, n_lateral=8, pla_g=223, support_g=40.0, n_inserts=166)
     rows = list(csv.reader(io.StringIO(bom.to_csv())))
     assert tuple(rows[0]) == BOM_COLUMNS == ("item", "unit_usd", "quantity", "cost_usd")
     body, total = rows[1:-1], rows[-1]
-    assert total[0] == "total" and float(total[3]) == pytest.approx(578.22)
+    # Paper items with 166 inserts: 578.22 - 14 * 0.1269; screws 166 * 0.0799; 2 supplies;
+    # 40 g support at $0.02.
+    expect = 578.22 - 14 * 0.1269 + 166 * 0.0799 + 2 * 24.99 + 0.8
+    assert total[0] == "total" and float(total[3]) == pytest.approx(expect, abs=0.02)
     assert sum(float(r[3]) for r in body) == pytest.approx(float(total[3]))
-    items = {r[0].split()[0]: r for r in body}
-    for pn, qty in [
-        ("XL330-M288-T", 15),
-        ("FPX330-H101", 15),
-        ("FPX330-S102", 7),
-        ("FPX330-S101", 8),
-        ("U2D2", 1),
-        ("M3", 180),
-        ("PLA", 223),
+    items = {r[0]: r for r in body}
+    for item, qty in [
+        ("XL330-M288-T Actuator", 15),
+        ("FPX330-H101 Hinge Frame with Idler", 15),
+        ("FPX330-S102 Base Frame (Radial)", 7),
+        ("FPX330-S101 Side Frame (Lateral)", 8),
+        ("U2D2 USB Converter", 1),
+        ("M3 Heat-Set Insert (M3 x 6 mm 5 mm OD)", 166),
+        ("M3 x 8 mm Button Head Screw (ISO 7380)", 166),
+        ("M2 Horn Screws (included with actuator and H101)", 120),
+        ("5 V 20 A Power Supply", 2),
+        ("PLA Filament (g)", 223),
+        ("PLA Support Material (g, estimate)", 40),
     ]:
-        assert float(items[pn][2]) == qty, pn
+        assert float(items[item][2]) == qty, item
     assert any("U2D2 Power Hub" in r[0] for r in body)
     cable = next(r for r in body if "Cable-X3P" in r[0])
     assert float(cable[1]) == 0.0 and float(cable[2]) == 15
     for r in body:
         assert float(r[3]) == pytest.approx(round(float(r[1]) * float(r[2]), 2), abs=0.006)
     md = bom.to_markdown()
-    assert "| **Total** |" in md and "578.22" in md and "incl." in md
+    assert "| **Total** |" in md and f"{bom.total_usd:.2f}" in md and "incl." in md
 
 
 def test_bom_rejects_negative_counts():

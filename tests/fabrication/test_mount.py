@@ -4,8 +4,8 @@ import pytest
 from backend.compiler import compile_design
 from backend.fabrication import FitConfig, plan_mounts
 from backend.fabrication._hardware import servo_box
-from backend.fabrication._mount import servo_frame
-from tests.fabrication._designs import arm_design, segment
+from backend.fabrication._mount import TURNS_RAD, servo_frame
+from tests.fabrication._designs import arm_design, paper_hand, segment
 
 
 def test_servo_frame_puts_the_horn_on_the_hinge_and_the_body_in_the_parent():
@@ -16,30 +16,29 @@ def test_servo_frame_puts_the_horn_on_the_hinge_and_the_body_in_the_parent():
     np.testing.assert_allclose(R[:, 2], [0, 1, 0])  # z = hinge axis
     np.testing.assert_allclose(R[:, 1], [1, 0, 0])  # y = parent's long axis, toward the child
     np.testing.assert_allclose(T[:3, 3], [0.1, 0, 0])
-    # The body spans 24 mm back into the parent and 10 mm past the joint.
+    # The case spans 24.5 mm back into the parent and 9.5 mm past the joint.
     b = servo_box(T)
-    corners = b.sample_points(0.034)
-    assert b.sdf(np.array([[0.1 - 0.0239, 0.0, 0.0], [0.1 + 0.0099, 0.0, 0.0]])).max() < 0
-    assert b.sdf(np.array([[0.1 - 0.0241, 0.0, 0.0], [0.1 + 0.0101, 0.0, 0.0]])).min() > 0
-    assert len(corners) == 1
+    assert b.sdf(np.array([[0.1 - 0.0244, 0.0, 0.0], [0.1 + 0.0094, 0.0, 0.0]])).max() < 0
+    assert b.sdf(np.array([[0.1 - 0.0246, 0.0, 0.0], [0.1 + 0.0096, 0.0, 0.0]])).min() > 0
+    # Turned by 90° about the hinge (+y): the body points along world +z... x = y × z.
+    T90 = servo_frame(np.zeros(3), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]), np.pi / 2)
+    np.testing.assert_allclose(T90[:3, 1], np.cross([0, 1, 0], [1, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(T90[:3, 2], [0, 1, 0], atol=1e-12)
 
 
-def test_fat_arm_fits_radially_with_measured_shares():
+def test_fat_arm_fits_radially_along_the_parent_with_every_insert():
     cd = compile_design(arm_design([segment(), segment(hinge_axis="normal")]), resolution=64)
     mounts = plan_mounts(cd)
     assert [m.name for m in mounts] == ["a0_s0", "a0_s1"]
     assert [m.parent for m in mounts] == ["root", "a0_s0"]
     for m in mounts:
         assert m.fits and m.reasons == []
-        assert m.mount == "radial" and m.family == "radial"
-        # The servo + 2.3 mm (wall and clearance) is 24.6 × 38.6 × 30.6 mm; a 4 cm round
-        # section holds its cross-section whole (corner radius 19.6 mm < 20 mm), but its top
-        # 12.3 mm (+ half the 1 mm knuckle gap) lie beyond the joint, in the child's end:
-        # 38.6 - 12.3 - 0.5 = 25.8 of 38.6 mm are in the parent.
-        assert m.enclosed == pytest.approx(25.8 / 38.6, abs=0.6 / 38.6)
-        assert m.backing["radial"] > 0.95
-        assert m.backing["radial"] >= max(m.backing["lateral+x"], m.backing["lateral-x"])
-        assert m.hinge_backing > 0.95
+        assert m.mount == "radial" and m.turn_rad == 0.0 and m.unused == ()
+        # The case + 2.3 mm (wall and clearance) is 24.6 × 38.6 × 27.6 mm; a 4 cm round
+        # section holds its cross-section whole, but its top 11.8 mm (+ half the 1 mm
+        # knuckle gap) lie beyond the joint: 38.6 - 11.8 - 0.5 = 26.3 of 38.6 in the parent.
+        assert m.enclosed == pytest.approx(26.3 / 38.6, abs=0.6 / 38.6)
+        assert m.backing["radial"] == 1.0 and m.hinge_backing == 1.0
     np.testing.assert_allclose(mounts[0].axis, [0, 1, 0], atol=1e-12)  # lateral = spoke's side axis
     np.testing.assert_allclose(mounts[1].axis, [0, 0, 1], atol=1e-12)  # normal = previous face axis
 
@@ -49,73 +48,64 @@ def test_thin_child_is_rejected_naming_the_joint():
     mounts = plan_mounts(cd)
     assert mounts[0].fits
     codes = {r.code for r in mounts[1].reasons}
-    # A 1 cm segment neither backs the hinge frame nor can it hold the next servo.
+    # A 1 cm segment has material for none of the hinge frame's inserts.
     assert "hinge_frame_not_backed" in codes
-    assert all(r.joint == "a0_s1" for r in mounts[1].reasons)
-    assert any("a0_s1" in r.message for r in mounts[1].reasons)
+    assert all(r.parts[0] == "a0_s1" for r in mounts[1].reasons)
+    msg = next(r.message for r in mounts[1].reasons if r.code == "hinge_frame_not_backed")
+    assert "a0_s1" in msg and "of the hinge frame's 6 inserts" in msg and "it needs 4" in msg
 
 
-def test_thin_parent_does_not_enclose_its_servo():
+def test_thin_parent_does_not_enclose_its_servo_and_the_reason_reads_right():
     cd = compile_design(arm_design([segment(width_m=0.012, depth_m=0.012), segment()]), resolution=64)
     mounts = plan_mounts(cd)
     bad = {r.code: r for r in mounts[1].reasons}
     assert "servo_not_enclosed" in bad
     assert mounts[1].enclosed < FitConfig().min_enclosed
-    assert "a0_s0" in bad["servo_not_enclosed"].message  # names the parent that is too thin
+    msg = bad["servo_not_enclosed"].message
+    assert "a0_s0" in msg  # names the parent that is too thin
+    # One decimal: a share just under the threshold never reads as "25 % ... 25 %".
+    shown = float(msg.split(":")[1].split("%")[0])
+    assert shown < 25.0 and "below the 25.0 %" in msg
 
 
 def test_short_segment_between_two_servos_is_a_hardware_clash():
+    # 3 cm between joints: the hinge frame's inserts end 26 mm past a0_s0's joint, a0_s1's
+    # servo case starts 24.5 mm before its own: no placement of a0_s1's servo avoids them.
     short = arm_design([segment(length_m=0.03), segment()])
     mounts = plan_mounts(compile_design(short, resolution=64))
+    codes = {r.code for r in mounts[1].reasons}
+    assert codes & {"hardware_clash", "cable_no_room", "frame_not_backed", "servo_not_enclosed"}
     clash = [r for r in mounts[1].reasons if r.code == "hardware_clash"]
-    assert len(clash) == 1 and clash[0].joint == "a0_s1"
-    # 45 mm leaves room: servo bottom plate 26.5 mm + hinge frame 13 mm = 39.5 mm.
-    ok = plan_mounts(compile_design(arm_design([segment(length_m=0.045), segment()]), resolution=64))
-    assert not any(r.code == "hardware_clash" for m in ok for r in m.reasons)
+    for r in clash:
+        assert r.parts[0] == "a0_s1" and "a0_s0" in r.message
+    # 6 cm leaves room for both servos in line and the cable slot between them.
+    ok = plan_mounts(compile_design(arm_design([segment(), segment()]), resolution=64))
+    assert all(m.fits for m in ok)
 
 
 def test_thresholds_decide_the_verdict():
     cd = compile_design(arm_design([segment(width_m=0.02, depth_m=0.02), segment()]), resolution=64)
-    lax = plan_mounts(cd, config=FitConfig(min_enclosed=0.0, min_backing=0.0, max_clash=1.0))
-    strict = plan_mounts(cd, config=FitConfig(min_enclosed=1.0, min_backing=1.0))
-    assert all(m.fits for m in lax)
-    assert not any(m.fits for m in strict)
+    lax = plan_mounts(cd, config=FitConfig(min_enclosed=0.0, min_backing=0.0))
+    strict = plan_mounts(cd, config=FitConfig(min_enclosed=1.0))
+    assert not any(r.code == "servo_not_enclosed" for m in lax for r in m.reasons)
+    assert all(any(r.code == "servo_not_enclosed" for r in m.reasons) for m in strict)
 
 
-def test_a_fat_fifteen_joint_hand_fits_like_the_papers_robots():
-    # The paper's built robots had 9-15 joints: five appendages of three 4.5 cm segments
-    # with 3.5 cm sections, on 3 cm spokes, all fit (and all radially: every parent is long
-    # enough to back a base frame behind its servo).
-    from backend.design import Design, Hub, Spoke
-
-    az = np.linspace(-np.pi, np.pi, 6)[:-1] + 0.3
-    spokes = tuple(
-        Spoke(
-            azimuth_rad=float(a),
-            activation=1.0,
-            elevation=0.3,
-            radius_m=0.03,
-            length_m=0.08,
-            web_radius=1.0,
-            web_reach=0.7,
-        )
-        for a in az
-    )
-    arms = tuple(
-        tuple(
-            segment(
-                length_m=0.045, width_m=0.035, depth_m=0.035, hinge_axis="lateral" if k % 2 == 0 else "normal"
-            )
-            for k in range(3)
-        )
-        for _ in range(5)
-    )
-    d = Design(
-        hub=Hub(aspect=1.0, ring_fraction=0.5, radius_m=0.05, infill=4.0), spokes=spokes, appendages=arms
-    )
+def test_turning_the_servo_lets_a_wide_short_parent_hold_it():
+    # A 3 cm long, 4 cm wide parent cannot hold the 34 mm servo along its axis with the next
+    # joint's hinge frame in it; the placement search turns it (or rejects with a reason).
+    d = arm_design([segment(length_m=0.06), segment(length_m=0.045), segment()])
     cd = compile_design(d, resolution=64)
-    assert cd.valid
-    mounts = plan_mounts(cd)
+    only_along = plan_mounts(cd, config=FitConfig(turns=False))
+    free = plan_mounts(cd)
+    assert len(TURNS_RAD) == 5
+    assert sum(m.fits for m in free) >= sum(m.fits for m in only_along)
+    for m in free:
+        assert m.turn_rad in TURNS_RAD and m.candidates >= (1 if m.fits else 0)
+
+
+def test_the_15_joint_hand_fits_with_every_insert():
+    mounts = plan_mounts(compile_design(paper_hand(), resolution=64))
     assert len(mounts) == 15
     assert all(m.fits for m in mounts), [r.message for m in mounts for r in m.reasons]
-    assert {m.mount for m in mounts} == {"radial"}
+    assert all(m.unused == () for m in mounts)

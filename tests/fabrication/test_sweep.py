@@ -57,7 +57,6 @@ def _bare_sweep(*, max_loss: float) -> SweepConfig:
         max_loss=max_loss,
         clearance_m=0.0,
         min_enclosed=0.0,
-        min_backing=0.0,
     )
 
 
@@ -113,10 +112,11 @@ def test_sweep_stops_before_a_split():
 def test_sweep_stops_before_the_servo_goes_loose():
     # Parent: a 24 × 30 mm block ending 0.5 mm before the hinge (+z through the origin);
     # its servo points back along -x. Child: a 4 cm wide block beyond the hinge. At rest the
-    # servo + wall (24.6 × 38.6 × 30.6 mm) is 25.8/38.6 * 24/24.6 * 30/30.6 = 64 % in the
-    # parent; turning, the child's corners (20 mm from the axis) eat the parent's end around
-    # the servo. With a threshold 2 points under that, the sweep may spend only those
-    # 2 points (beyond what the rest pose clears for the hinge frame) and must stop for it.
+    # servo case + wall (24.6 × 38.6 × 27.6 mm, 26.8 mm of it behind the hinge) is
+    # 26.3/38.6 * 24/24.6 = 66.5 % in the parent (68.8 % sampled at 1.5 mm); turning, the
+    # child's corners (20 mm from the axis) eat the parent's end around the servo. With a
+    # threshold 2 points under that, the sweep may spend only those 2 points (beyond what the
+    # rest pose clears for the hinge frame) and must stop for it.
     import copy
 
     from backend.fabrication._hardware import servo_pocket
@@ -128,7 +128,7 @@ def test_sweep_stops_before_the_servo_goes_loose():
     T = servo_frame(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
     pocket = servo_pocket(T).sample_points(0.0015)
     rest = float(np.mean(parent.sample(pocket) < 0))
-    assert rest == pytest.approx(0.64, abs=0.02)
+    assert rest == pytest.approx(0.665, abs=0.03)
     mount = _hinge_mount(T, enclosed=rest, backing={"radial": 1.0})
     cfg = SweepConfig(max_loss=0.9, min_enclosed=rest - 0.02)
     p0, c0 = copy.deepcopy(parent), copy.deepcopy(child)
