@@ -90,11 +90,9 @@ class _Message(BaseModel):
     model_config = ConfigDict(extra="forbid", arbitrary_types_allowed=True, strict=True)
 
 
-# ----- shared pieces: the stages' own types ------------------------------------------------
-ReasonMsg = Reason
-"""Why a design is not valid or cannot be built (:class:`backend.compiler.Reason`)."""
-DesignReport = CompileReport
-"""The compiler's report (:class:`backend.compiler.CompileReport`, ``morpho compile``'s ``report.json``)."""
+# ----- shared pieces ------------------------------------------------------------------------
+# Reports and reasons are the compiler's own frozen types (CompileReport, Reason), job states
+# and progress the job queue's (JobState, Progress): pydantic validates and documents them as is.
 
 
 class GraphNode(_Message):
