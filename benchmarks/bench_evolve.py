@@ -43,10 +43,20 @@ METHODS: dict[str, dict] = {
 }
 
 
-def curves(objective: str, generations: int, population: int, seeds: list[int], processes: int, work: Path):
+def curves(
+    objective: str,
+    generations: int,
+    population: int,
+    seeds: list[int],
+    processes: int,
+    work: Path,
+    methods: list[str],
+):
     """{method: (seeds, generations) best-so-far}, {method: ok share}, skipped {method: why}."""
     out, ok_share, skipped = {}, {}, {}
     for label, kw in METHODS.items():
+        if methods and label not in methods:
+            continue
         if "genome" in kw and not (genome_path(kw["genome"]) / "genome.pt").exists():
             skipped[label] = (
                 f"{genome_path(kw['genome'])} has no weights (genome.pt); only its metrics are shipped"
@@ -133,6 +143,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--throughput-designs", type=int, default=32)
+    ap.add_argument("--methods", nargs="*", default=[], help="only these methods (labels as in the table)")
+    ap.add_argument("--plot", default="bench_evolve", help="docs/<plot>.svg and .png")
+    ap.add_argument("--no-throughput", action="store_true", help="skip the throughput and store tables")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench_evolve_"))
     try:
@@ -163,9 +176,11 @@ def main() -> None:
             "ylabel": "best fitness so far",
         }
         DOCS.mkdir(exist_ok=True)
-        (DOCS / "bench_evolve.svg").write_text(curve_svg(series, **kw))
-        curve_png(series, DOCS / "bench_evolve.png", **kw)
-        print("wrote docs/bench_evolve.svg, docs/bench_evolve.png")
+        (DOCS / f"{args.plot}.svg").write_text(curve_svg(series, **kw))
+        curve_png(series, DOCS / f"{args.plot}.png", **kw)
+        print(f"wrote docs/{args.plot}.svg, docs/{args.plot}.png")
+        if args.no_throughput:
+            return
 
         print("\n| executor | reach/screen evaluations / s |\n|---|---|")
         for name, rate in throughput(args.throughput_designs):

@@ -56,8 +56,10 @@ from backend.evolution._worker import evaluate_item
 CONFIG_FILE = "config.json"
 STATE_FILE = "state.pkl"
 STATE_FORMAT = "morpho.evolution-state/1"
-MEAN_START_DESIGNS = 256
-"""Designs from the paper's sampler whose genes give the ``mean`` start (mean and std)."""
+MEAN_START_DESIGNS = 64
+"""Designs from the paper's sampler whose genes give the ``mean`` start (mean and std):
+the mean's standard error is an eighth of the genes' spread, and every design encoded
+is first voxelised at the model's grid (the training set's 100,000 would take hours)."""
 
 _KILL_ENV = "MORPHO_EVO_KILL_AT"
 """Fault injection for the resume tests: ``checkpoint:N`` SIGKILLs this process halfway

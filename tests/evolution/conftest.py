@@ -56,3 +56,19 @@ def cheap_objective() -> str:
         obj = Objective("test-length", "screen", "test objective: total appendage length", 0.0, _length)
         register_objective(obj)
         return obj.key
+
+
+@pytest.fixture(scope="session")
+def euclidean_model_file(tmp_path_factory) -> Path:
+    """A ``tiny`` model without the sphere (``latent="euclidean"``, random weights, seed 0)."""
+    import torch
+
+    from backend.genome import get_config
+    from backend.genome._checkpoint import MODEL_FORMAT, save_atomic
+    from backend.genome._net import GenomeNet
+
+    torch.manual_seed(0)
+    cfg = get_config("tiny").replace(train={"latent": "euclidean"})
+    path = tmp_path_factory.mktemp("model") / "tiny-euclidean.pt"
+    save_atomic({"format": MODEL_FORMAT, "config": cfg.to_dict(), "model": GenomeNet(cfg).state_dict()}, path)
+    return path

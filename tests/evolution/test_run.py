@@ -134,3 +134,22 @@ def test_latent_run_resumes_bit_identically(tmp_path, tiny_model_file, cheap_obj
     for e in b.store.iter_all():  # genomes are the projected samples: unit vectors
         assert abs(np.linalg.norm(e.genome) - 1.0) < 1e-9
         assert np.allclose(np.asarray(e.genome), np.asarray(e.vector) / np.linalg.norm(e.vector))
+
+
+def test_a_model_without_the_sphere_starts_at_the_mean_of_its_genes(
+    tmp_path, euclidean_model_file, cheap_objective
+) -> None:
+    from backend.design import sample_designs
+    from backend.genome import GenomeModel
+
+    cfg = RunConfig(objective=cheap_objective, genome=str(euclidean_model_file), generations=1, population=2)
+    run = EvolutionRun.create(tmp_path / "m", cfg)
+    assert run.run(ThreadExecutor(1)) == "finished"
+    state = run.load_state()
+    genes = GenomeModel.load(euclidean_model_file).encode(list(sample_designs(64, seed=0))).astype(np.float64)
+    assert state.meta["start"] == "mean"
+    assert state.meta["sigma0"] == pytest.approx(0.25 * genes.std(axis=0).mean())
+    es = pickle.loads(state.searcher).es
+    assert es.countiter == 1 and es.x0 == pytest.approx(genes.mean(axis=0))
+    for e in run.store.iter_all():  # decoded as sampled: no projection onto the sphere
+        assert e.genome == pytest.approx(e.vector) and abs(np.linalg.norm(e.genome) - 1.0) > 1e-3
