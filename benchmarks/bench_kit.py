@@ -1,4 +1,13 @@
-"""Kits: rejection by reason, seconds per kit, and the lattice pitch study.
+"""Kits: buildable share before/after (issue 14), rejection by reason, seconds per kit, the
+gallery's verdicts, and the lattice pitch study.
+
+0. Buildable share (``--n-share``, 300): the same sampled valid designs go through the fit
+   check of this tree (with and without turning servos about the hinge) and of the kit stage
+   at commit ``--before`` (extracted with ``git archive`` into a temporary folder and run in
+   a subprocess); the designs that pass this tree's fit check are built in full at the
+   ``preview`` preset (up to ``--n-build``, smallest first, as every assembly check runs in
+   the build), and those passing the old fit check with the old code likewise. Printed by
+   joint count.
 
 1. Rejection: ``--n-reject`` (200) sampled designs that the compiler finds valid
    (``sample_designs(n, seed=, accept=compile_design(d, resolution=64).valid)``) go through
@@ -31,14 +40,179 @@ from scipy.spatial import cKDTree
 
 from backend.compiler import compile_design
 from backend.design import sample_designs
-from backend.fabrication import PRESETS, FitConfig, build_kit, plan_mounts
+from backend.fabrication import PRESETS, FitConfig, Kit, build_kit, plan_mounts
 from backend.fabrication._hardware import PLA_INFILL, PLA_SHELL_M
 
-STAGES = ("compile", "fit", "mesh", "sweep", "carve", "export")
+STAGES = ("compile", "fit", "mesh", "sweep", "carve", "check", "export")
+BEFORE = "6a4c582"
+"""The last commit before fabrication v2 (issue 14)."""
+BANDS = ((1, 3), (4, 6), (7, 10), (11, 15), (16, 25))
+
+_OLD_SCRIPT = r"""
+import json, sys, time
+from backend.compiler import compile_design
+from backend.design import Design
+from backend.fabrication import PRESETS, build_kit, plan_mounts
+designs = [Design.from_json(t) for t in json.load(open(sys.argv[1]))]
+n_build = int(sys.argv[2])
+out = []
+for d in designs:
+    t = time.perf_counter()
+    fits = all(m.fits for m in plan_mounts(compile_design(d, resolution=64)))
+    out.append({"fits": fits, "fit_s": time.perf_counter() - t, "built": None})
+order = sorted((i for i, o in enumerate(out) if o["fits"]), key=lambda i: designs[i].n_joints)
+for i in order[:n_build]:
+    kit = build_kit(designs[i], config=PRESETS["preview"])
+    out[i]["built"] = not kit.rejected
+    out[i]["codes"] = sorted({r.code for r in kit.reasons})
+json.dump(out, open(sys.argv[3], "w"))
+"""
+
+
+def _band(n: int) -> str:
+    return next(f"{lo}-{hi}" for lo, hi in BANDS if lo <= n <= hi)
+
+
+def _old_verdicts(designs: list, before: str, n_build: int) -> list[dict] | None:
+    """The fit check (and preview builds of what passes) of the kit stage at ``before``."""
+    import json
+    import subprocess
+    import sys
+    import tarfile
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        arc = Path(tmp) / "old.tar"
+        done = subprocess.run(
+            ["git", "-C", str(root), "archive", "--format=tar", "-o", str(arc), before, "backend"],
+            capture_output=True,
+        )
+        if done.returncode:
+            print(f"(before: git archive {before} failed: {done.stderr.decode().strip()})")
+            return None
+        with tarfile.open(arc) as tf:
+            tf.extractall(Path(tmp) / "old", filter="data")
+        (Path(tmp) / "designs.json").write_text(json.dumps([d.to_json() for d in designs]))
+        (Path(tmp) / "run.py").write_text(_OLD_SCRIPT)
+        run = subprocess.run(
+            [
+                sys.executable,
+                str(Path(tmp) / "run.py"),
+                str(Path(tmp) / "designs.json"),
+                str(n_build),
+                str(Path(tmp) / "out.json"),
+            ],
+            cwd=str(Path(tmp) / "old"),
+            env={"PYTHONPATH": str(Path(tmp) / "old"), "PATH": "/usr/bin:/bin"},
+            capture_output=True,
+        )
+        if run.returncode:
+            print(f"(before: the old code failed: {run.stderr.decode()[-400:]})")
+            return None
+        return json.loads((Path(tmp) / "out.json").read_text())
+
+
+def buildable_share(n: int, seed: int, before: str, n_build: int) -> list:
+    """Section 0 (module docstring); returns this tree's built kits."""
+    from tqdm import tqdm
+
+    designs = list(sample_designs(n, seed=seed, accept=_valid))
+    new_fit, no_turn, fit_s = [], [], []
+    for d in tqdm(designs, desc="fit check", leave=False):
+        cd = compile_design(d, resolution=64)
+        t = time.perf_counter()
+        new_fit.append(all(m.fits for m in plan_mounts(cd, stop_at_failure=True)))
+        fit_s.append(time.perf_counter() - t)
+        no_turn.append(
+            all(m.fits for m in plan_mounts(cd, config=FitConfig(turns=False), stop_at_failure=True))
+        )
+    order = sorted((i for i, ok in enumerate(new_fit) if ok), key=lambda i: designs[i].n_joints)[:n_build]
+    built: dict[int, Kit] = {}
+    for i in tqdm(order, desc="preview builds", leave=False):
+        built[i] = build_kit(designs[i], config=PRESETS["preview"])
+    old = _old_verdicts(designs, before, n_build)
+    print(f"\n## Buildable share, {len(designs)} sampled valid designs (seed {seed}), before = {before}\n")
+    print(
+        "Fit check: this tree's (15 placements per joint, stopping at the first joint that fails) in "
+        f"{np.mean(fit_s):.2f} s per design (p95 {np.percentile(fit_s, 95):.2f} s); "
+        f"full builds: preview preset, the first {n_build} fit-passing designs by joint count.\n"
+    )
+    print(
+        "| joints | designs | before: fit | before: built / tried | after: fit (no turns) "
+        "| after: fit | after: built / tried |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for lo, hi in BANDS:
+        sel = [i for i, d in enumerate(designs) if lo <= d.n_joints <= hi]
+        if not sel:
+            continue
+        b_fit = sum(old[i]["fits"] for i in sel) if old else 0
+        b_try = [i for i in sel if old and old[i]["built"] is not None]
+        b_ok = sum(bool(old[i]["built"]) for i in b_try) if old else 0
+        a_try = [i for i in sel if i in built]
+        a_ok = sum(not built[i].rejected for i in a_try)
+        print(
+            f"| {lo}-{hi} | {len(sel)} | {b_fit} ({b_fit / len(sel):.0%}) | {b_ok} / {len(b_try)} "
+            f"| {sum(no_turn[i] for i in sel)} | {sum(new_fit[i] for i in sel)} "
+            f"({sum(new_fit[i] for i in sel) / len(sel):.0%}) | {a_ok} / {len(a_try)} |"
+        )
+    codes: Counter = Counter()
+    for k in built.values():
+        codes.update({r.code for r in k.reasons})
+    if codes:
+        print("\nWhy tried builds were rejected: " + ", ".join(f"{c} {v}" for c, v in codes.most_common()))
+    turned = [m for k in built.values() for m in k.mounts]
+    if turned:
+        lat = sum(m.family == "lateral" for m in turned)
+        trn = sum(abs(m.turn_rad) > 1e-9 for m in turned)
+        print(
+            f"Joints in tried builds: {len(turned)}; lateral (S101) {lat}, servo turned about the hinge {trn}"
+        )
+    return [k for k in built.values() if not k.rejected]
+
+
+def print_checks(kits: list, title: str) -> None:
+    """Per kit: joints, parts, checks, limits range, PLA and support grams, price."""
+    print(f"\n## {title}\n")
+    print("| design | joints | parts | checks passed | limits ° (min span) | PLA g | support g | BOM $ |")
+    print("|---|---:|---:|---|---:|---:|---:|---:|")
+    for name, k in kits:
+        if k.rejected:
+            r = k.reasons[0]
+            print(f"| {name} | {len(k.mounts)} | - | rejected: {r.code}: {r.message} | | | | |")
+            continue
+        span = min(np.rad2deg(j.upper_rad - j.lower_rad) for j in k.joints)
+        pla = sum(p.pla_g for p in k.parts.values())
+        sup = sum(p.layout.support_g for p in k.parts.values() if p.layout)
+        print(
+            f"| {name} | {len(k.mounts)} | {len(k.parts)} "
+            f"| {sum(c.passed for c in k.checks)}/{len(k.checks)} | {span:.0f} | {pla:.0f} | {sup:.0f} "
+            f"| {k.bom.total_usd:.0f} |"
+        )
+
+
+def gallery(preset: str) -> None:
+    """The shipped gallery's designs through build_kit."""
+    import json
+    from pathlib import Path
+
+    from backend.design import Design
+
+    path = Path(__file__).resolve().parents[1] / "backend" / "service" / "gallery.json"
+    if not path.exists():
+        print(f"(no gallery at {path})")
+        return
+    rows = []
+    for entry in json.loads(path.read_text()):
+        d = Design.from_json(json.dumps(entry["design"]))
+        rows.append((entry["id"], build_kit(d, config=PRESETS[preset])))
+    print_checks(rows, f"Gallery designs ({path.name}), {preset} preset")
 
 
 def _valid(d) -> bool:
-    return compile_design(d, resolution=64).valid
+    return bool(compile_design(d, resolution=64).valid)
 
 
 def rejection(n: int, seed: int) -> tuple[list, list]:
@@ -82,7 +256,7 @@ def _print_rejection(rows: list, kits: list) -> None:
             acc = sum(not r for _, r in sel)
             fit = sum(id(d) in fit_ok for d, _ in sel)
             print(f"| {lo}-{hi} | {len(sel)} | {acc} ({acc / len(sel):.0%}) | {fit} ({fit / len(sel):.0%}) |")
-    per_joint = Counter()
+    per_joint: Counter = Counter()
     joints = 0
     for d, _ in rows:
         for m in plan_mounts(compile_design(d, resolution=64)):
@@ -97,20 +271,14 @@ def _print_rejection(rows: list, kits: list) -> None:
 def sensitivity(rows: list) -> None:
     """Design pass rate of the fit check alone under other thresholds."""
     print("\n## Fit-check thresholds (design pass rate of the fit check alone)\n")
-    print("| min_enclosed | min_backing | max_clash | passes |")
-    print("|---:|---:|---:|---:|")
+    print("| min_enclosed | min_backing (per insert) | passes |")
+    print("|---:|---:|---:|")
     compiled = [compile_design(d, resolution=64) for d, _ in rows]
-    for enc, back, clash in (
-        (0.5, 0.5, 0.0),
-        (0.3, 0.3, 0.05),
-        (0.25, 0.3, 0.05),
-        (0.2, 0.2, 0.25),
-        (0.0, 0.0, 1.0),
-    ):
-        cfg = FitConfig(min_enclosed=enc, min_backing=back, max_clash=clash)
+    for enc, back in ((0.35, 0.98), (0.25, 0.98), (0.15, 0.98), (0.25, 0.9)):
+        cfg = FitConfig(min_enclosed=enc, min_backing=back)
         ok = sum(all(m.fits for m in plan_mounts(cd, config=cfg)) for cd in compiled)
         tag = " (default)" if cfg == FitConfig() else ""
-        print(f"| {enc} | {back} | {clash}{tag} | {ok / len(compiled):.1%} |")
+        print(f"| {enc} | {back}{tag} | {ok / len(compiled):.1%} |")
 
 
 def timing(n: int, seed: int, kits: list) -> None:
@@ -229,9 +397,9 @@ def slicer_check(kits: list, n_parts: int) -> None:
                 done += 1
     if fit:
         # Least-squares shell thickness t of g = 1.24 (f V + (1 - f) A t), f = PLA_INFILL.
-        v, a, g = (np.array(c) for c in zip(*fit, strict=True))
-        x = (1 - PLA_INFILL) * a * 1.24
-        t_cm = float(x @ (g - 1.24 * PLA_INFILL * v) / (x @ x))
+        vs, areas, gs = (np.array(c) for c in zip(*fit, strict=True))
+        x = (1 - PLA_INFILL) * areas * 1.24
+        t_cm = float(x @ (gs - 1.24 * PLA_INFILL * vs) / (x @ x))
         print(f"\nFitted shell over these parts: {t_cm * 10:.2f} mm (in use: {PLA_SHELL_M * 1000:.2f} mm)")
     if ratios:
         print(
@@ -242,8 +410,14 @@ def slicer_check(kits: list, n_parts: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--n-reject", type=int, default=200, help="valid designs for the rejection table")
-    ap.add_argument("--n-timing", type=int, default=20, help="fit-passing designs timed (≥ 20)")
+    ap.add_argument("--n-share", type=int, default=300, help="valid designs for the before/after share")
+    ap.add_argument("--n-build", type=int, default=30, help="fit-passing designs built per side (preview)")
+    ap.add_argument("--before", default=BEFORE, help="commit whose kit stage is 'before'")
+    ap.add_argument("--n-reject", type=int, default=0, help="valid designs for the rejection table (0: skip)")
+    ap.add_argument(
+        "--n-timing", type=int, default=0, help="fit-passing designs timed, print preset (0: skip)"
+    )
+    ap.add_argument("--gallery", action="store_true", help="also build the gallery's designs (preview)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pitch-study", action="store_true", help="also run the pitch study (slow)")
     ap.add_argument("--pitch-designs", type=int, default=3)
@@ -253,10 +427,20 @@ def main() -> None:
     print(f"# bench_kit on {platform.processor() or platform.machine()}, seed {args.seed}")
     print(f"Config (print preset): {PRESETS['print'].to_dict()}")
     t0 = time.perf_counter()
-    rows, kits = rejection(args.n_reject, args.seed)
-    _print_rejection(rows, kits)
-    sensitivity(rows)
-    timing(args.n_timing, args.seed, kits)
+    kits: list = []
+    if args.n_share:
+        built = buildable_share(args.n_share, args.seed, args.before, args.n_build)
+        print_checks(
+            [(f"sampled {i}", k) for i, k in enumerate(built)], "Sampled designs that build (preview)"
+        )
+    if args.gallery:
+        gallery("preview")
+    if args.n_reject:
+        rows, kits = rejection(args.n_reject, args.seed)
+        _print_rejection(rows, kits)
+        sensitivity(rows)
+    if args.n_timing:
+        timing(args.n_timing, args.seed, kits)
     if args.pitch_study:
         pitch_study(kits, args.pitch_designs)
     if args.slicer:

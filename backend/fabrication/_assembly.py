@@ -259,7 +259,7 @@ def insert_walls(carved: dict[str, object], mounts: list[JointMount]) -> tuple[l
     back = CAVITY_CLEARANCE_M + 0.2e-3
     for m in mounts:
         for s in m.screws():
-            if s.insert_wall is None:
+            if s.insert_wall is None or s.mouth_m is None or s.direction is None:
                 continue
             part = m.parent if s.side == "parent" else m.child
             total += 1

@@ -88,9 +88,9 @@ def insert_holes(jm: JointMount, side: str) -> list:
     # Start a little inside the plate's cavity so that the hole opens cleanly into it.
     back = CAVITY_CLEARANCE_M + 0.2e-3
     return [
-        cylinder(s.mouth_m - s.direction * back, s.direction, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M)
+        cylinder(mouth - d * back, d, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M)
         for s in jm.screws()
-        if s.side == side and s.mouth_m is not None
+        if s.side == side and (mouth := s.mouth_m) is not None and (d := s.direction) is not None
     ]
 
 

@@ -406,18 +406,39 @@ def frame_screws(T_world_servo: np.ndarray, mount: str) -> list[Screw]:
     """The M3 screws that hold the parent-side frame to the parent's inserts."""
     w, h, _ = SERVO_SIZE_M / MM
     bot = _mm(SERVO_HORN_FROM_TOP_M) - h
-    kw = {"m3": True, "carve_in": ("parent",), "check_against": "present"}
     if mount == "radial":
         # Head edge 0.2 mm off the case side, insert walls 0.5 mm inside the flange's edge.
         x = _mm(SERVO_SIZE_M[0]) / 2 + _mm(M3_HEAD_D_M) / 2 + 0.2
         return [
-            _screw(f"s102_screw{i}", "parent", T_world_servo, (sx * x, z), 1, -1.0, bot, **kw)
+            _screw(
+                f"s102_screw{i}",
+                "parent",
+                T_world_servo,
+                (sx * x, z),
+                1,
+                -1.0,
+                bot,
+                m3=True,
+                carve_in=("parent",),
+                check_against="present",
+            )
             for i, (sx, z) in enumerate((sx, z) for sx in (-1.0, 1.0) for z in (-7.0, 0.0, 7.0))
         ]
     s = 1.0 if mount == "lateral+x" else -1.0
     y = bot - _mm(S101_BELOW_BOTTOM_M) / 2 - 0.25
     return [
-        _screw(f"s101_screw{i}", "parent", T_world_servo, (y, z), 0, s, s * w / 2, **kw)
+        _screw(
+            f"s101_screw{i}",
+            "parent",
+            T_world_servo,
+            (y, z),
+            0,
+            s,
+            s * w / 2,
+            m3=True,
+            carve_in=("parent",),
+            check_against="present",
+        )
         for i, z in enumerate((-10.5, -3.5, 3.5, 10.5))
     ]
 

@@ -332,10 +332,10 @@ def build_kit(
     compiled = compile_design(design, resolution=cfg.compile_resolution)
     times["compile"] = time.perf_counter() - t
     if not compiled.valid:
-        reasons = [
+        invalid = [
             Reason("invalid_design", f"{r.code}: {r.message}", tuple(r.parts)) for r in compiled.reasons
         ]
-        return _rejected(design, cfg, compiled, [], reasons, times)
+        return _rejected(design, cfg, compiled, [], invalid, times)
 
     t = time.perf_counter()
     _report(progress, "fit", 0.0)
@@ -580,17 +580,23 @@ def _link_specs(kit: Kit) -> tuple[list[LinkSpec], list[JointSpec]]:
     return links, joints
 
 
+def _stl(mesh: trimesh.Trimesh) -> bytes:
+    data = mesh.export(file_type="stl")
+    assert isinstance(data, bytes)
+    return data
+
+
 def _export_files(kit: Kit) -> dict[str, bytes]:
     files: dict[str, bytes] = {}
     for name, p in kit.parts.items():
         mm = p.carved.copy()
         mm.apply_scale(1000.0)
-        files[f"parts/{name}.stl"] = mm.export(file_type="stl")
+        files[f"parts/{name}.stl"] = _stl(mm)
         if p.layout is not None:
             flat = p.carved.copy()
             flat.apply_transform(p.layout.T_bed_world)
             flat.apply_scale(1000.0)
-            files[f"print/{name}.stl"] = flat.export(file_type="stl")
+            files[f"print/{name}.stl"] = _stl(flat)
     links, joints = _link_specs(kit)
     robot = _robot_name(kit.design)
     files["robot.urdf"] = urdf_xml(robot, links, joints).encode()

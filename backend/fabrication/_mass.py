@@ -51,7 +51,7 @@ def combine(items: list[MassProperties]) -> MassProperties:
     m = sum(i.mass_kg for i in items)
     if m <= 0:
         return MassProperties(0.0, np.zeros(3), np.zeros((3, 3)))
-    com = sum(i.mass_kg * i.com_m for i in items) / m
+    com = np.sum([i.mass_kg * i.com_m for i in items], axis=0) / m
     inertia = np.zeros((3, 3))
     for i in items:
         d = i.com_m - com
@@ -74,9 +74,9 @@ def mesh_mass(mesh, density_kg_m3: float | None = None) -> MassProperties:
 def _inserts(jm: JointMount, side: str) -> list[MassProperties]:
     """Point masses of the inserts ``jm`` uses on ``side`` (``parent`` / ``child``)."""
     return [
-        MassProperties(INSERT_MASS_KG, s.mouth_m + s.direction * INSERT_HOLE_DEPTH_M / 2, np.zeros((3, 3)))
+        MassProperties(INSERT_MASS_KG, mouth + d * INSERT_HOLE_DEPTH_M / 2, np.zeros((3, 3)))
         for s in jm.screws()
-        if s.side == side and s.mouth_m is not None
+        if s.side == side and (mouth := s.mouth_m) is not None and (d := s.direction) is not None
     ]
 
 

@@ -318,8 +318,12 @@ class _Candidate:
         )
 
 
-def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) -> list[JointMount]:
-    """Place a servo at every joint (appendage-major, proximal first) and run the fit check."""
+def plan_mounts(
+    compiled: CompiledDesign, *, config: FitConfig | None = None, stop_at_failure: bool = False
+) -> list[JointMount]:
+    """Place a servo at every joint (appendage-major, proximal first) and run the fit check.
+    ``stop_at_failure``: return after the first joint that cannot be placed (a fast verdict
+    for screening many designs; the kit always places every joint)."""
     cfg = config or FitConfig()
     skel = compiled.skeleton
     by_name = {p.name: p for p in compiled.parts}
@@ -385,6 +389,8 @@ def plan_mounts(compiled: CompiledDesign, *, config: FitConfig | None = None) ->
             reasons=list(best.reasons),
         )
         mounts.append(jm)
+        if stop_at_failure and jm.reasons:
+            break
         placed.append((name, "parent", jm.parent_hardware()))
         placed.append((name, "child", jm.child_hardware()))
         for sc in jm.screws():

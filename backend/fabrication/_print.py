@@ -135,5 +135,11 @@ def lay_flat(name: str, mesh: trimesh.Trimesh, config: PrintConfig | None = None
     first = float(area[tri[:, :, 2].max(axis=1) < cfg.first_layer_m].sum())
     support_m3 = float((proj[need] * z[need]).sum()) * cfg.support_density
     return PrintLayout(
-        name, T, tuple(float(s) for s in size), fits, overhang, support_m3 * PLA_DENSITY_KG_M3 * 1000.0, first
+        name,
+        T,
+        (float(size[0]), float(size[1]), float(size[2])),
+        fits,
+        overhang,
+        support_m3 * PLA_DENSITY_KG_M3 * 1000.0,
+        first,
     )

@@ -91,7 +91,8 @@ def part_field(part: Part, pitch_m: float) -> PartField:
     """``part``'s SDF on a lattice of ``pitch_m`` over its bounds plus two empty cells."""
     b = part.bounds_m
     origin = b[0] - 2 * pitch_m
-    shape = tuple(int(n) for n in np.ceil((b[1] - b[0]) / pitch_m).astype(int) + 5)
+    nx, ny, nz = (int(n) for n in np.ceil((b[1] - b[0]) / pitch_m).astype(int) + 5)
+    shape = (nx, ny, nz)
     return PartField(part.name, origin, pitch_m, part.evaluate_lattice(origin, pitch_m, shape))
 
 
