@@ -9,7 +9,7 @@ STAMP   := $(VENV)/.installed
 WHEELS  := $(wildcard /opt/wheels)
 PIPOPTS := $(if $(WHEELS),--find-links $(WHEELS),)
 
-.PHONY: install studio test test-slow test-browser browser lint typecheck bench-compile bench-genome bench-jobs bench-kit bench-studio
+.PHONY: install studio test test-slow test-browser browser lint typecheck bench-compile bench-genome bench-jobs bench-kit bench-studio bench-sim
 
 install: $(STAMP)
 
@@ -52,6 +52,11 @@ bench-kit: install
 
 bench-studio: install
 	$(BIN)/python benchmarks/bench_studio.py
+
+# Env steps/s vs raw mujoco.batch, PPO iteration time, screen/quick fitness of reference
+# designs (tens of minutes on two cores; benchmarks/bench_sim.py --help for the options).
+bench-sim: install
+	$(BIN)/python benchmarks/bench_sim.py
 
 browser:
 	scripts/install-browser.sh

@@ -365,13 +365,25 @@ def train_policy(
         "neutral_pose_rad": [float(x) for x in setup.q0],
         "task_config": _jsonable(task.config),
     }
-    kwargs = dict(
-        resume=resume, seed=seed, progress=progress, iterations=iterations, extra_config=extra, stop=stop
-    )
+    bt = SetupTask(setup, task)
+
+    def run(where: str | Path) -> PolicyResult:
+        return train_task(
+            bt,
+            preset,
+            where,
+            resume=resume,
+            seed=seed,
+            progress=progress,
+            iterations=iterations,
+            extra_config=extra,
+            stop=stop,
+        )
+
     if out_dir is not None:
-        return train_task(SetupTask(setup, task), preset, out_dir, **kwargs)
+        return run(out_dir)
     with tempfile.TemporaryDirectory(prefix="morpho-policy-") as tmp:
-        res = train_task(SetupTask(setup, task), preset, Path(tmp) / "run", **kwargs)
+        res = run(Path(tmp) / "run")
     return PolicyResult(
         fitness=res.fitness,
         terms=res.terms,

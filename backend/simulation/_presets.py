@@ -126,16 +126,21 @@ FULL = PolicyPreset(
 
 QUICK = PolicyPreset(
     name="quick",
-    num_envs=64,
-    # 64 × 32 = 2,048 transitions per iteration: one iteration of the paper's GRU-256 +
-    # MLP(512, 256, 128) costs ~1 s on two cores, so 120 iterations fit in ~2-3 minutes.
-    iterations={"rotate": 120, "flip": 120},
-    default_iterations=60,
-    # One mini-batch of 2,048 transitions is a small batch for 5 epochs; 2 gives two
-    # gradient steps per epoch, as the paper's 4096 × 32 batch gets many more samples each.
-    num_mini_batches=2,
-    fitness_envs=16,
-    save_interval=10,
+    # Sized by measurement (docs/simulation.md, make bench-sim): on a prepared gallery design
+    # the physics is ~90 % of an iteration (the kit's collision hulls, dt 1/480 s, 16
+    # substeps), ~55-60 control steps/s on two shared cores, so a transition costs ~17 ms
+    # and the budget is counted in transitions: 32 envs x 32 steps x 30 iterations ≈ 31k
+    # transitions ≈ 10 min there, a few minutes on two quiet cores.
+    num_envs=32,
+    iterations={"rotate": 30, "flip": 30},
+    default_iterations=20,
+    # The update is ~10 % of an iteration, so the paper's network shape would cost little;
+    # a narrower one (GRU 128, MLP 256-128) learns faster from ~30k transitions.
+    rnn_hidden_dim=128,
+    hidden_dims=(256, 128),
+    # 4 envs over the 30 s window = 3,600 control steps, about a minute here.
+    fitness_envs=4,
+    save_interval=5,
 )
 """CPU budget: minutes per design on two cores (sized in ``docs/simulation.md``)."""
 

@@ -236,13 +236,13 @@ def scene_commands(rec: Recording, *, fps: float | None = None) -> list[bytes]:
     send(SetProperty("position", [1.4 * r, 1.0 * r, 1.4 * r], camera))
     rate = fps or 1.0 / rec.dt_s
     anim = Animation(default_framerate=rate)
-    for b in moving:
-        if b == 0:
+    for body in moving.tolist():
+        if body == 0:
             continue
-        pos = rec.body_pos[:, b]
-        q = rec.body_quat[:, b]
+        pos = rec.body_pos[:, body]
+        q = rec.body_quat[:, body]
         for t in range(rec.num_frames):
-            with anim.at_frame(_PathHolder(root.append(f"body{b}")), t) as frame:
+            with anim.at_frame(_PathHolder(root.append(f"body{body}")), t) as frame:
                 frame.set_property("position", "vector3", [float(x) for x in pos[t]])
                 # three.js orders quaternions x y z w; MuJoCo w x y z
                 frame.set_property(

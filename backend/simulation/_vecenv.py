@@ -288,7 +288,7 @@ class SetupTask:
         self.control_dt_s = float(task.control_dt_s)
         self.episode_steps = max(1, round(task.config.episode_s / self.control_dt_s))
         self.fitness_steps = max(1, round(task.config.fitness_window_s / self.control_dt_s))
-        self.reward_weights = dict(task.config.weights)
+        self.reward_weights: Mapping[str, float] = dict(task.config.weights)
         self.object_body = "object"
         self._obj_body = int(self.model.body("object").id)
         # Each object's settled start, unpacked once from its full-physics state vector.

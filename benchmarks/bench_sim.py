@@ -1,0 +1,352 @@
+"""Simulation and learning benchmark (``make bench-sim``): prints tables.
+
+1. Environment throughput: our vectorised env (``TaskVecEnv`` over a prepared design)
+   against raw ``mujoco.batch.Batch`` steps of the same models, from the same start
+   states, interleaved in the same run; overhead = 1 - env/raw physics steps per second.
+2. PPO iteration time on that design (collection vs update), for the ``quick`` network and
+   the paper's, fp32 vs bf16 autocast, 1 vs 2 torch threads (the update measured on the
+   tiny task of the tests, whose physics is nearly free, so only the learning side varies).
+3. Fitness of reference designs (gallery a1-0, a2-0, a4-0 by default) on rotate and pick at
+   ``screen`` and ``quick``, with seconds per design for each tier.
+4. With ``--rank N``: Spearman rank correlation of screen vs quick over the first N
+   buildable sampled designs (hours on two cores; the default skips it).
+
+Rotate anchors (paper, simulation): evolved rotator 3.66 rad/s, House of Dextra 3.3,
+LEAP Hand 2.09.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+ROTATE_ANCHORS_RAD_S = {"paper evolved rotator": 3.66, "House of Dextra": 3.3, "LEAP Hand": 2.09}
+
+
+def _gallery(ids: list[str]):
+    from backend.design import Design
+
+    g = {x["id"]: x["design"] for x in json.loads((ROOT / "backend/service/gallery.json").read_text())}
+    return [(i, Design.from_json(json.dumps(g[i]))) for i in ids]
+
+
+def _prepare(design, task_name: str, seed: int = 0):
+    from backend.simulation import load, prepare
+
+    task = load(task_name)
+    t = time.perf_counter()
+    setup = prepare(design, task, seed=seed)
+    return task, setup, time.perf_counter() - t
+
+
+def bench_env(setup, task, *, envs: tuple[int, ...], steps: int = 30, reps: int = 2) -> list[dict]:
+    from mujoco.batch import Batch
+
+    from backend.simulation._vecenv import SetupTask, TaskVecEnv
+
+    rows = []
+    for n in envs:
+        env = TaskVecEnv(SetupTask(setup, task), num_envs=n, nthread=0, seed=0)
+        raw = Batch(setup.models[0], nsim=n, nthread=0, persistent=True)
+        if len(setup.models) > 1:
+            raw.set_models([setup.models[i] for i in np.arange(n) % len(setup.models)])
+        q, v, c = raw.bind("qpos"), raw.bind("qvel"), raw.bind("ctrl")
+        q[:], v[:], c[:] = env.qpos, env.qvel, env.ctrl
+        raw.forward()
+        actions = np.random.default_rng(0).uniform(-0.3, 0.3, size=(steps, n, env.num_actions))
+        best = None
+        for _ in range(reps):  # interleaved, so both see the same machine load
+            t = time.perf_counter()
+            for _ in range(steps):
+                c[:] = env.ctrl
+                raw.step(nstep=env.decimation)
+            t_raw = time.perf_counter() - t
+            t = time.perf_counter()
+            for k in range(steps):
+                env.step(actions[k])
+            t_env = time.perf_counter() - t
+            row = {
+                "envs": n,
+                "decimation": env.decimation,
+                "raw_physics_steps_s": steps * n * env.decimation / t_raw,
+                "env_physics_steps_s": steps * n * env.decimation / t_env,
+                "env_control_steps_s": steps * n / t_env,
+                "overhead": 1.0 - t_raw / t_env,
+            }
+            best = row if best is None or row["overhead"] < best["overhead"] else best
+        rows.append(best)
+    return rows
+
+
+def bench_ppo_real(setup, task, preset, iterations: int = 2) -> dict:
+    import torch
+
+    from backend.simulation import _ppo
+    from backend.simulation._vecenv import SetupTask, TaskVecEnv
+
+    torch.manual_seed(0)
+    env = TaskVecEnv(SetupTask(setup, task), num_envs=preset.num_envs, nthread=preset.physics_threads)
+    runner, renv = _ppo.make_runner(env, preset)
+    timers = {"env": 0.0, "update": 0.0}
+    step, update = renv.step, runner.alg.update
+
+    def timed_step(a):
+        t = time.perf_counter()
+        out = step(a)
+        timers["env"] += time.perf_counter() - t
+        return out
+
+    def timed_update():
+        t = time.perf_counter()
+        out = update()
+        timers["update"] += time.perf_counter() - t
+        return out
+
+    renv.step, runner.alg.update = timed_step, timed_update
+    t = time.perf_counter()
+    _ppo.learn(runner, iterations)
+    total = (time.perf_counter() - t) / iterations
+    return {
+        "s_per_iteration": total,
+        "env_s": timers["env"] / iterations,
+        "update_s": timers["update"] / iterations,
+        "policy_s": total - (timers["env"] + timers["update"]) / iterations,
+        "transitions": preset.num_envs * preset.num_steps_per_env,
+    }
+
+
+def bench_update_variants(base, iterations: int = 2) -> list[dict]:
+    """Learning-side cost of network sizes, bf16 autocast and torch threads (tiny-task physics)."""
+    import torch
+
+    from backend.simulation import _ppo
+    from backend.simulation._vecenv import TaskVecEnv
+    from tests.simulation.learn_tiny_task import TinyTask
+
+    variants = [
+        ("quick net", {}),
+        ("quick net, bf16 autocast", {"mixed_precision": True}),
+        ("quick net, 2 torch threads", {"torch_threads": 2}),
+        ("paper net (GRU 256, MLP 512-256-128)", {"rnn_hidden_dim": 256, "hidden_dims": (512, 256, 128)}),
+        (
+            "paper net, bf16 autocast",
+            {"rnn_hidden_dim": 256, "hidden_dims": (512, 256, 128), "mixed_precision": True},
+        ),
+    ]
+    rows = []
+    for name, change in variants:
+        p = base.replace(**change)
+        torch.manual_seed(0)
+        env = TaskVecEnv(TinyTask(), num_envs=p.num_envs, nthread=1)
+        runner, renv = _ppo.make_runner(env, p)
+        spent = {"update": 0.0}
+        update = runner.alg.update
+
+        def timed_update(update=update, spent=spent):
+            t = time.perf_counter()
+            out = update()
+            spent["update"] += time.perf_counter() - t
+            return out
+
+        runner.alg.update = timed_update
+        t = time.perf_counter()
+        _ppo.learn(runner, iterations)
+        total = (time.perf_counter() - t) / iterations
+        rows.append({"variant": name, "update_s": spent["update"] / iterations, "iteration_s": total})
+    torch.set_num_threads(1)
+    return rows
+
+
+def fitness_rows(designs, tasks, *, tiers, seed: int, quick_preset, out_root: Path | None) -> list[dict]:
+    from backend.simulation._policy_train import train_policy
+    from backend.simulation._screen import screen
+    from backend.simulation._setup import Rejection
+
+    rows = []
+    for name, design in designs:
+        for task_name in tasks:
+            task, setup, t_prep = _prepare(design, task_name, seed)
+            row = {"design": name, "task": task_name, "prepare_s": t_prep}
+            if isinstance(setup, Rejection):
+                row.update(
+                    stage=setup.stage,
+                    reason=str(setup.reason)[:70],
+                    screen=setup.fitness,
+                    quick=setup.fitness,
+                )
+                rows.append(row)
+                print(f"  {name} {task_name}: rejected at {setup.stage} ({setup.fitness:g})", flush=True)
+                continue
+            row["stage"] = "done"
+            if "screen" in tiers:
+                t = time.perf_counter()
+                res = screen(setup, seed=seed)
+                row["screen"], row["screen_s"] = float(res.fitness), time.perf_counter() - t
+            if "quick" in tiers:
+                t = time.perf_counter()
+                out = None if out_root is None else out_root / f"{name}-{task_name}"
+                if out is not None and (out / "config.json").exists():
+                    res = train_policy(setup, task, quick_preset, out, resume=True, seed=seed)
+                else:
+                    res = train_policy(setup, task, quick_preset, out, seed=seed)
+                row["quick"], row["quick_s"] = float(res.fitness), time.perf_counter() - t
+            rows.append(row)
+            print(
+                f"  {json.dumps({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()})}",
+                flush=True,
+            )
+    return rows
+
+
+def spearman(a: list[float], b: list[float]) -> float:
+    from scipy.stats import spearmanr
+
+    return float(spearmanr(a, b).statistic)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", default="a1-0,a2-0,a4-0", help="gallery ids of the reference designs")
+    ap.add_argument("--tasks", default="rotate,pick")
+    ap.add_argument("--tiers", default="screen,quick")
+    ap.add_argument("--envs", default="16,64", help="env counts of the throughput table")
+    ap.add_argument(
+        "--quick-iterations", type=int, default=None, help="override the quick preset's iterations"
+    )
+    ap.add_argument("--skip-fitness", action="store_true", help="only the throughput and PPO tables")
+    ap.add_argument("--rank", type=int, default=0, help="designs for the screen-vs-quick rank correlation")
+    ap.add_argument("--runs", type=Path, default=None, help="keep quick runs here (resumable, replayable)")
+    ap.add_argument("--json", type=Path, default=None, help="write every number here")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    from backend.simulation._presets import QUICK
+    from backend.simulation._setup import Rejection
+
+    quick = (
+        QUICK
+        if args.quick_iterations is None
+        else QUICK.replace(iterations={}, default_iterations=args.quick_iterations)
+    )
+    report: dict = {"load_avg_1min_start": os.getloadavg()[0], "cpus": os.cpu_count()}
+    designs = _gallery(args.designs.split(","))
+    tasks = args.tasks.split(",")
+
+    print(f"# bench-sim (load average {report['load_avg_1min_start']:.1f} on {os.cpu_count()} CPUs)\n")
+    first = None
+    for name, design in designs:
+        task, setup, _ = _prepare(design, tasks[0], args.seed)
+        if not isinstance(setup, Rejection):
+            first = (name, task, setup)
+            break
+    if first is None:
+        print("no reference design passes prepare(); throughput and PPO tables skipped")
+    else:
+        name, task, setup = first
+        m = setup.models[0]
+        print(
+            f"## 1. env throughput: {name} on {task.name} ({len(setup.models)} object models, nu {m.nu}, "
+            f"ngeom {m.ngeom}, dt {m.opt.timestep:.5f} s)\n"
+        )
+        print(
+            "| envs | substeps | raw Batch physics steps/s | env physics steps/s | env control steps/s "
+            "| overhead |"
+        )
+        print("|---:|---:|---:|---:|---:|---:|")
+        env_rows = bench_env(setup, task, envs=tuple(int(x) for x in args.envs.split(",")))
+        for r in env_rows:
+            print(
+                f"| {r['envs']} | {r['decimation']} | {r['raw_physics_steps_s']:,.0f} | "
+                f"{r['env_physics_steps_s']:,.0f} | {r['env_control_steps_s']:,.0f} | {r['overhead']:.1%} |"
+            )
+        report["env"] = env_rows
+        print(
+            f"\n## 2. PPO iteration, quick preset ({quick.num_envs} envs x {quick.num_steps_per_env} steps) "
+            f"on {name}\n"
+        )
+        it = bench_ppo_real(setup, task, quick)
+        report["ppo_real"] = it
+        print("| s / iteration | env stepping | policy inference | PPO update |")
+        print("|---:|---:|---:|---:|")
+        print(
+            f"| {it['s_per_iteration']:.2f} | {it['env_s']:.2f} | {it['policy_s']:.2f} "
+            f"| {it['update_s']:.2f} |"
+        )
+    print(f"\n### learning side only ({quick.num_envs} x {quick.num_steps_per_env} transitions, tiny task)\n")
+    print("| variant | PPO update s / iteration | whole iteration s |")
+    print("|---|---:|---:|")
+    upd = bench_update_variants(quick)
+    for r in upd:
+        print(f"| {r['variant']} | {r['update_s']:.2f} | {r['iteration_s']:.2f} |")
+    report["update_variants"] = upd
+
+    if not args.skip_fitness:
+        tiers = args.tiers.split(",")
+        print(
+            f"\n## 3. fitness of reference designs (seed {args.seed}; quick: "
+            f"{quick.num_envs} envs x {quick.num_steps_per_env} steps, "
+            f"rotate {quick.iterations_for('rotate')} "
+            f"/ pick {quick.iterations_for('pick')} iterations)\n",
+            flush=True,
+        )
+        rows = fitness_rows(
+            designs, tasks, tiers=tiers, seed=args.seed, quick_preset=quick, out_root=args.runs
+        )
+        report["fitness"] = rows
+        print("\n| design | task | stage | prepare s | screen | screen s | quick | quick s |")
+        print("|---|---|---|---:|---:|---:|---:|---:|")
+
+        def f(r, k, fmt):
+            return format(r[k], fmt) if k in r else "–"
+
+        for r in rows:
+            print(
+                f"| {r['design']} | {r['task']} | {r['stage']} | {r['prepare_s']:.1f} "
+                f"| {f(r, 'screen', '.3f')} | "
+                f"{f(r, 'screen_s', '.1f')} | {f(r, 'quick', '.3f')} | {f(r, 'quick_s', '.1f')} |"
+            )
+        rot = [r for r in rows if r["task"] == "rotate" and r["stage"] == "done"]
+        if rot:
+            print(
+                "\nrotate anchors (rad/s): " + ", ".join(f"{k} {v}" for k, v in ROTATE_ANCHORS_RAD_S.items())
+            )
+            for tier in tiers:
+                vals = [r[tier] for r in rot if tier in r]
+                if vals:
+                    print(f"best reference design at {tier}: {max(vals):.3f} rad/s")
+
+    if args.rank:
+        from backend.design import sample_designs
+
+        print(f"\n## 4. screen vs quick rank correlation over {args.rank} buildable designs\n", flush=True)
+        pool = []
+        for i, d in enumerate(sample_designs(args.rank * 20, seed=args.seed)):
+            _, setup, _ = _prepare(d, tasks[0], args.seed)
+            if not isinstance(setup, Rejection):
+                pool.append((f"sample{i}", d))
+            if len(pool) >= args.rank:
+                break
+        rows = fitness_rows(
+            pool, tasks[:1], tiers=["screen", "quick"], seed=args.seed, quick_preset=quick, out_root=args.runs
+        )
+        done = [r for r in rows if r["stage"] == "done"]
+        if len(done) >= 3:
+            rho = spearman([r["screen"] for r in done], [r["quick"] for r in done])
+            print(f"Spearman rho (screen vs quick, {tasks[0]}, n={len(done)}): {rho:.2f}")
+            report["rank"] = {"n": len(done), "spearman": rho, "rows": rows}
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
