@@ -80,6 +80,31 @@ class TokenGate:
             self._next_try.pop(client_id, None)
 
 
+_JUNK_ERRORS = ("DecodeError", "ValidationError", "AssertionError", "ValueError", "KeyError", "TypeError")
+"""Exceptions a malformed message raises inside Viser's message loop (msgspec's decode and
+validation errors, the asserts and casts of its GUI update handler)."""
+
+
+class _JunkFilter(logging.Filter):
+    """Turns the websockets library's "connection handler failed" traceback for a junk
+    message into one warning line (and counts it)."""
+
+    def __init__(self, studio: Studio) -> None:
+        super().__init__()
+        self._studio = studio
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        if exc is not None and type(exc).__name__ in _JUNK_ERRORS:
+            self._studio.dropped_messages += 1
+            record.msg = "dropped a websocket connection whose message the studio cannot read (%s)"
+            record.args = (type(exc).__name__,)
+            record.exc_info = None
+            record.exc_text = None
+            record.levelno, record.levelname = logging.WARNING, "WARNING"
+        return True
+
+
 def _token_field_js(label: str) -> str:
     """Make the token field a password field (Viser's text input has no such option)."""
     return (
@@ -117,9 +142,13 @@ class Studio:
         self._quiet_junk_messages()
 
     def _quiet_junk_messages(self) -> None:
-        """A message Viser cannot apply (made-up property names, values of the wrong type,
-        from a tab with or without the token) fails in a task on Viser's event loop; drop it
-        with one log line instead of a traceback."""
+        """A websocket message Viser cannot read (bytes that are not its msgpack) ends that
+        connection, and one it cannot apply (made-up property names, values of the wrong
+        type) fails in a task on Viser's event loop; either way, from a tab with or without
+        the token, the message is dropped with one log line instead of a traceback."""
+        junk = _JunkFilter(self)
+        for name in ("websockets.server", "websockets"):
+            logging.getLogger(name).addFilter(junk)
         loop = self.server._websock_server._background_event_loop  # noqa: SLF001 (no public hook)
         if loop is None:
             return

@@ -112,8 +112,12 @@ def test_moving_the_slerp_slider_changes_the_body(page, genome_studio, tmp_path)
     page.screenshot(path=str(tmp_path / "before.png"))
     thumb = _slider_thumb(page, "t (A→B)")
     thumb.focus()
+    camera = np.array(session.client.camera.position)
     for _ in range(3):
         thumb.press("ArrowRight")  # a person nudging the slider, three steps
+    wait_until(lambda: ex.state.t == 0.03, what="three steps")
+    page.wait_for_timeout(500)  # the camera would have turned by now
+    np.testing.assert_allclose(session.client.camera.position, camera, atol=1e-9)  # the slider kept its keys
     thumb.press("End")  # then all the way to B
     wait_until(lambda: ex.state.t == 1.0, what="the slider to reach t = 1")
     wait_until(lambda: session.source.endswith("t = 1.00"), timeout_s=60, what="the body at t = 1")
@@ -125,6 +129,24 @@ def test_moving_the_slerp_slider_changes_the_body(page, genome_studio, tmp_path)
     # The genome panel follows: the copyable text is the genome on show.
     text = page.locator("textarea").first.input_value()  # the only multiline field
     np.testing.assert_allclose(json.loads(text)["z"], b, atol=1e-9)
+    # A reload comes back to the same body (the walk is in the page's URL).
+    assert "s=" in page.url
+    page.reload()
+    wait_until(lambda: len(genome_studio.sessions) == 1, what="the reloaded tab")
+    again = next(iter(genome_studio.sessions.values()))
+    page.get_by_text("Restored from the page address").first.wait_for(timeout=60_000)
+    wait_until(lambda: again.source.endswith("t = 1.00"), timeout_s=120, what="the body at t = 1 again")
+    np.testing.assert_allclose(again.z, b, atol=1e-12)
+    # A pasted genome with huge values is used, and the page says what was done with it.
+    page.locator("textarea").first.fill(json.dumps({"z": [1e300] * 16 + [-1e300] * 16}))
+    page.wait_for_timeout(300)
+    page.get_by_role("button", name="Use genome from text").click()
+    page.get_by_text("Genome projected onto the sphere").first.wait_for(timeout=30_000)
+    wait_until(lambda: again.z is not None and abs(again.z[0] - 32**-0.5) < 1e-9, what="the pasted genome")
+    page.locator("textarea").first.fill('{"z": [1e400]}')
+    page.wait_for_timeout(300)
+    page.get_by_role("button", name="Use genome from text").click()
+    page.get_by_text("Not a genome").first.wait_for(timeout=30_000)
 
 
 def test_nudge_back_pad_and_open_a_design_file(page, genome_studio, tmp_path):
@@ -157,6 +179,16 @@ def test_nudge_back_pad_and_open_a_design_file(page, genome_studio, tmp_path):
     wait_until(lambda: session.source.startswith("Design file my-design.json"), timeout_s=60, what="the file")
     assert session.design == g.design
     np.testing.assert_allclose(ex.corner("A"), genome_studio.service.encode(g.design), atol=1e-12)
+    # Corner A is the design itself, not its decode: step away and back to A.
+    page.get_by_role("combobox", name="Mode").click()
+    page.get_by_role("option", name="slerp A→B").click()
+    thumb = _slider_thumb(page, "t (A→B)")
+    thumb.focus()
+    thumb.press("ArrowRight")
+    wait_until(lambda: session.source.endswith("t = 0.01"), timeout_s=60, what="the step away from A")
+    thumb.press("Home")
+    wait_until(lambda: session.source.startswith("The opened design itself"), timeout_s=60, what="A again")
+    assert session.design == g.design
     # A broken file is refused with its reason, and the body stays.
     bad = tmp_path / "broken.json"
     bad.write_text('{"hub": 1}')
@@ -211,12 +243,18 @@ def test_the_studio_asks_for_its_token(page):
         field = page.locator(
             "xpath=//label[normalize-space()='Access token']/../../following-sibling::div[1]//input"
         )
+        assert field.get_attribute("type") == "password"
         field.fill("guess")
         page.wait_for_timeout(300)  # the value syncs to the server as it is typed
         page.get_by_role("button", name="Enter").click()
         page.get_by_text("Wrong token").wait_for(timeout=10_000)
         assert s.sessions == {}
         field.fill("open-sesame")
+        page.wait_for_timeout(300)
+        page.get_by_role("button", name="Enter").click()  # at once: the tab has to wait
+        page.get_by_text("Too many tries").wait_for(timeout=10_000)
+        assert s.sessions == {}
+        page.wait_for_timeout(1200)  # the first miss costs one second
         page.wait_for_timeout(300)
         page.get_by_role("button", name="Enter").click()
         wait_until(lambda: len(s.sessions) == 1, what="admission")

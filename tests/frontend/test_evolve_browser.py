@@ -1,0 +1,98 @@
+"""The Evolve tab as a person uses it: headless Chromium against a live studio whose
+runs are jobs in a store on disk (``-m browser``)."""
+
+from __future__ import annotations
+
+import pytest
+
+from backend.jobs import JobStore
+from backend.service import DesignService, ServiceConfig
+from frontend.studio import Studio, StudioConfig
+from tests.frontend.conftest import wait_until
+
+pytestmark = pytest.mark.browser
+
+
+def _service(path) -> DesignService:
+    svc = DesignService(ServiceConfig(resolution=64), jobs=JobStore(path))
+    svc.start_worker()
+    return svc
+
+
+def _session(studio: Studio, *, after: int = 0):
+    wait_until(lambda: len(studio.sessions) == 1, timeout_s=60, what="the tab's session")
+    session = next(iter(studio.sessions.values()))
+    wait_until(lambda: session.updates >= 1, timeout_s=60, what="the first body")
+    return session
+
+
+def _stats(panel) -> int:
+    job = panel._job()
+    if job is None:
+        return 0
+    from backend.evolution import _runs as runs
+
+    return len(runs.generation_stats(job))
+
+
+def test_launch_watch_open_cancel_resume_and_survive_a_restart(page, tmp_path):
+    path = tmp_path / "jobs.sqlite"
+    svc = _service(path)
+    studio = Studio(StudioConfig(port=0, seed=2), service=svc)
+    port = studio.port
+    try:
+        page.goto(f"http://127.0.0.1:{port}/")
+        session = _session(studio)
+        panel = session.evolve
+        page.get_by_role("tab", name="Evolve").click()
+        # The form as a person would fill it: a cheap objective, the sampler baseline
+        # (no genome model needed), small generations, many of them.
+        panel.objective.value = "reach/screen"
+        panel.method.value = "random-sampler"
+        panel.population.value = 4
+        panel.generations.value = 40
+        page.wait_for_timeout(300)
+        page.get_by_role("button", name="Launch run").click()
+        wait_until(lambda: panel.selected is not None, what="the run to be listed")
+        run_id = panel.selected
+        wait_until(lambda: _stats(panel) >= 2, timeout_s=120, what="two generations")
+        wait_until(lambda: len(panel.curve.figure.data[0].x) >= 2, timeout_s=30, what="the curve's points")
+        page.get_by_text("fitness per generation").first.wait_for(timeout=30_000)
+        page.get_by_text("generations done").first.wait_for(timeout=10_000)
+        page.screenshot(path=str(tmp_path / "evolve.png"))
+        # The best so far, one click away, opens in Inspect.
+        page.get_by_role("button", name="Open the best so far").click()
+        wait_until(lambda: session.source.startswith(f"Run {run_id[:8]}: best so far"), what="the best design")
+        page.get_by_role("tab", name="Inspect").click()
+        page.get_by_text("best so far").first.wait_for(timeout=10_000)
+        page.get_by_role("tab", name="Evolve").click()
+        # Cancel, then resume: the run continues from its checkpoint.
+        page.get_by_role("button", name="Cancel").click()
+        wait_until(lambda: svc.jobs.get(run_id).state == "cancelled", timeout_s=60, what="the cancel")
+        page.get_by_text("cancelled").first.wait_for(timeout=20_000)
+        done = _stats(panel)
+        page.get_by_role("button", name="Resume").click()
+        wait_until(lambda: svc.jobs.get(run_id).state == "running", timeout_s=60, what="the resume")
+        wait_until(lambda: _stats(panel) > done, timeout_s=120, what="a generation after the resume")
+        # The studio restarts mid-run (its worker hands the job back to the queue); the
+        # tab reconnects to the new studio and finds the run still going.
+        before = _stats(panel)
+        studio.stop()
+        svc.stop_worker()
+        svc.close()
+        svc = _service(path)
+        studio = Studio(StudioConfig(port=port, seed=2), service=svc)
+        assert studio.port == port
+        session = _session(studio)
+        page.get_by_text("The studio server restarted").first.wait_for(timeout=30_000)
+        panel = session.evolve
+        wait_until(lambda: panel.selected == run_id, timeout_s=30, what="the run on show again")
+        wait_until(lambda: _stats(panel) > before, timeout_s=120, what="the run going on after the restart")
+        assert svc.jobs.get(run_id).state == "running"
+        page.get_by_role("tab", name="Evolve").click()
+        page.get_by_text(run_id[:8]).first.wait_for(timeout=20_000)
+        svc.jobs.cancel(run_id)
+    finally:
+        studio.stop()
+        svc.stop_worker()
+        svc.close()
