@@ -17,7 +17,8 @@ from frontend.studio._app import TokenGate
 
 
 def test_token_gate_doubles_the_wait_per_tab_and_caps_the_whole_studio():
-    gate = TokenGate(StudioConfig(token="t", token_wait_s=1.0, token_max_wait_s=5.0, token_tries_per_minute=4))
+    config = StudioConfig(token="t", token_wait_s=1.0, token_max_wait_s=5.0, token_tries_per_minute=4)
+    gate = TokenGate(config)
     assert gate.wait_s(1, 100.0) == 0.0
     assert gate.miss(1, 100.0) == 1.0
     assert gate.wait_s(1, 100.5) == pytest.approx(0.5)

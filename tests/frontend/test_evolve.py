@@ -86,7 +86,8 @@ def test_evaluations_csv_has_a_row_per_evaluation_and_the_genome():
         details={},
     )
     rows = list(csv.reader(io.StringIO(evaluations_csv([e, e]).decode())))
-    assert rows[0][:5] == ["generation", "index", "fitness", "raw_fitness", "stage"] and rows[0][-1] == "genome"
+    assert rows[0][:5] == ["generation", "index", "fitness", "raw_fitness", "stage"]
+    assert rows[0][-1] == "genome"
     assert len(rows) == 3 and rows[1][:5] == ["1", "2", "-950.0", "-950.0", "motor_fit"]
     assert rows[1][rows[0].index("error")] == ""
     assert rows[1][-1].split() == ["0.5"] * 32

@@ -62,7 +62,8 @@ def test_launch_watch_open_cancel_resume_and_survive_a_restart(page, tmp_path):
         page.screenshot(path=str(tmp_path / "evolve.png"))
         # The best so far, one click away, opens in Inspect.
         page.get_by_role("button", name="Open the best so far").click()
-        wait_until(lambda: session.source.startswith(f"Run {run_id[:8]}: best so far"), what="the best design")
+        best = f"Run {run_id[:8]}: best so far"
+        wait_until(lambda: session.source.startswith(best), what="the best design")
         page.get_by_role("tab", name="Inspect").click()
         page.get_by_text("best so far").first.wait_for(timeout=10_000)
         page.get_by_role("tab", name="Evolve").click()
