@@ -223,6 +223,7 @@ def main() -> int:
         "--quick-iterations", type=int, default=None, help="override the quick preset's iterations"
     )
     ap.add_argument("--skip-fitness", action="store_true", help="only the throughput and PPO tables")
+    ap.add_argument("--skip-throughput", action="store_true", help="only the fitness tables")
     ap.add_argument("--rank", type=int, default=0, help="designs for the screen-vs-quick rank correlation")
     ap.add_argument("--runs", type=Path, default=None, help="keep quick runs here (resumable, replayable)")
     ap.add_argument("--json", type=Path, default=None, help="write every number here")
@@ -243,14 +244,14 @@ def main() -> int:
 
     print(f"# bench-sim (load average {report['load_avg_1min_start']:.1f} on {os.cpu_count()} CPUs)\n")
     first = None
-    for name, design in designs:
+    for name, design in [] if args.skip_throughput else designs:
         task, setup, _ = _prepare(design, tasks[0], args.seed)
         if not isinstance(setup, Rejection):
             first = (name, task, setup)
             break
-    if first is None:
+    if first is None and not args.skip_throughput:
         print("no reference design passes prepare(); throughput and PPO tables skipped")
-    else:
+    elif first is not None:
         name, task, setup = first
         m = setup.models[0]
         print(
@@ -281,13 +282,17 @@ def main() -> int:
             f"| {it['s_per_iteration']:.2f} | {it['env_s']:.2f} | {it['policy_s']:.2f} "
             f"| {it['update_s']:.2f} |"
         )
-    print(f"\n### learning side only ({quick.num_envs} x {quick.num_steps_per_env} transitions, tiny task)\n")
-    print("| variant | PPO update s / iteration | whole iteration s |")
-    print("|---|---:|---:|")
-    upd = bench_update_variants(quick)
-    for r in upd:
-        print(f"| {r['variant']} | {r['update_s']:.2f} | {r['iteration_s']:.2f} |")
-    report["update_variants"] = upd
+    if not args.skip_throughput:
+        print(
+            f"\n### learning side only ({quick.num_envs} x {quick.num_steps_per_env} transitions, "
+            "tiny task)\n"
+        )
+        print("| variant | PPO update s / iteration | whole iteration s |")
+        print("|---|---:|---:|")
+        upd = bench_update_variants(quick)
+        for r in upd:
+            print(f"| {r['variant']} | {r['update_s']:.2f} | {r['iteration_s']:.2f} |")
+        report["update_variants"] = upd
 
     if not args.skip_fitness:
         tiers = args.tiers.split(",")
