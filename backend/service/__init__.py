@@ -7,7 +7,6 @@ from backend.service._kits import KIT_BUILD as KIT_BUILD
 from backend.service._kits import KIT_ZIP as KIT_ZIP
 from backend.service._kits import job_reasons as job_reasons
 from backend.service._kits import job_rejected as job_rejected
-from backend.service._kits import kit_reasons as kit_reasons
 from backend.service._lru import LRU as LRU
 from backend.service._prefetch import Prefetcher as Prefetcher
 from backend.service._service import DesignService as DesignService

@@ -10,15 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from backend.compiler import Reason
 from backend.design import Design, DesignError
 from backend.jobs import Job, JobContext, atomic_write, job_kind
 from backend.service._stages import KitBuilder
-
-if TYPE_CHECKING:
-    from backend.fabrication import Kit
 
 KIT_BUILD = "kit.build"
 """The job kind of a kit build; params ``{"design": <design JSON>}``."""
@@ -57,7 +54,7 @@ def build_kit_job(ctx: JobContext, params: Mapping[str, Any]) -> dict[str, objec
 
     kit = _builder()(design, progress=progress)
     if kit.rejected:
-        return {"rejected": True, "reasons": [r.to_dict() for r in kit_reasons(kit)], "zip": None}
+        return {"rejected": True, "reasons": [r.to_dict() for r in kit.reasons], "zip": None}
     data = kit.to_zip_bytes()
 
     def write(tmp: Path) -> None:
@@ -65,19 +62,6 @@ def build_kit_job(ctx: JobContext, params: Mapping[str, Any]) -> dict[str, objec
 
     atomic_write(ctx.run_dir / KIT_ZIP, write)
     return {"rejected": False, "reasons": [], "zip": KIT_ZIP, "zip_bytes": len(data)}
-
-
-def kit_reasons(kit: Kit) -> tuple[Reason, ...]:
-    """The kit's reasons as :class:`Reason` (fabrication's joint is a part name)."""
-    return tuple(_as_reason(r) for r in kit.reasons)
-
-
-def _as_reason(r: object) -> Reason:
-    # Until fabrication's reasons are compiler Reasons (FAB, /tmp/coord/kit.md).
-    if isinstance(r, Reason):
-        return r
-    joint = str(getattr(r, "joint", ""))
-    return Reason(str(getattr(r, "code", "")), str(getattr(r, "message", "")), (joint,) if joint else ())
 
 
 def job_reasons(job: Job) -> tuple[Reason, ...]:
