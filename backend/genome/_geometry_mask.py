@@ -72,6 +72,11 @@ class GeometryMaskConfig:
     lobe and leaves at least two margins between appendages (default one voxel at 128³)."""
     grid_side_m: float = GRID_SIDE_M
     """Side of the cube the body must stay inside (the compiler's grid)."""
+    min_half_section_m: float = 0.004
+    """Floor on a segment's thinnest half cross-section (``thinnest_half_section_m``), so
+    its solid stays one piece at the validity resolution (the compiler's connectivity
+    check; 5 mm voxels). Measured on 1,740 sampled segments at 128³: none at ≥ 4 mm fell
+    apart, 1 % at 3-4 mm, 5 % at 2-3 mm, 18 % at 1-2 mm, 30 % below. 0 turns it off."""
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.margin_m) and 0.0 <= self.margin_m <= 0.05):
@@ -80,6 +85,12 @@ class GeometryMaskConfig:
             # Spoke tips reach 0.19 m and a reservation 0.23 m from the centre: below 0.6 m a
             # reservation might not fit, and the mask could no longer promise a completion.
             raise ValueError(f"grid_side_m must be in [0.6, 10] m, got {self.grid_side_m}")
+        if not (np.isfinite(self.min_half_section_m) and 0.0 <= self.min_half_section_m <= _FLOOR_MAX_M):
+            # Above it the thinnest width, depth and gain bins could not meet the floor at
+            # any taper ≤ 1, and a completion would need a wider body than the reservation.
+            raise ValueError(
+                f"min_half_section_m must be in [0, {_FLOOR_MAX_M:.4f}] m, got {self.min_half_section_m}"
+            )
 
 
 def _centres(spec: ParamSpec) -> np.ndarray:
@@ -138,6 +149,24 @@ def segment_bound_radius_m(
     scale_lobe = (1.0 + (taper - 1.0) * (2.0 / 3.0)) * bump
     lobe_r = 0.15 * asym * hw + 0.3 * hd * scale_lobe + np.asarray(lobe, float) * big * scale_lobe
     return np.maximum(body, lobe_r)
+
+
+def thinnest_half_section_m(
+    width_m: np.ndarray | float,
+    depth_m: np.ndarray | float,
+    taper: np.ndarray | float,
+    gain: np.ndarray | float,
+) -> np.ndarray:
+    """Smallest half cross-section of a segment body anywhere along it, metres (a lower
+    bound: ``min(width, depth) / 2 · min(1, taper) · (1 − 0.12 gain)``, the taper at its
+    thin end and the bump at its lowest). Non-decreasing in width, depth and taper."""
+    w, d = np.asarray(width_m, float), np.asarray(depth_m, float)
+    return (
+        0.5
+        * np.minimum(w, d)
+        * np.minimum(1.0, np.asarray(taper, float))
+        * (1.0 - 0.12 * np.asarray(gain, float))
+    )
 
 
 def segment_segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -211,6 +240,27 @@ def _bend_matrices(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
 
 _MIN_RADIUS_ARGS = {n: _SEG_CENTRES[_seg_index(n)][0] for n in _RADIUS_PARAMS}
 _RHO_MIN = float(segment_bound_radius_m(**_MIN_RADIUS_ARGS))
+_TAPER = _seg_index("taper")
+_TAPER_CENTRES = _SEG_CENTRES[_TAPER]
+_FLOOR_MAX_M = float(
+    thinnest_half_section_m(
+        _MIN_RADIUS_ARGS["width_m"], _MIN_RADIUS_ARGS["depth_m"], 1.0, _SEG_CENTRES[_seg_index("gain")][-1]
+    )
+)
+"""Largest floor the thinnest bins meet with a taper ≤ 1 at the largest gain (4.3 mm): below
+it the completion's taper is ≤ 1, where the body's bound radius does not depend on the
+taper and the lobe's stays under the body's, so the reservation (:data:`_RHO_MIN`) holds."""
+
+
+def _taper_for_floor(floor_m: float, width_m, depth_m, gain) -> np.ndarray:
+    """Centre of the smallest taper bin meeting ``floor_m`` (arguments broadcast)."""
+    if floor_m <= 0:
+        return np.broadcast_to(_TAPER_CENTRES[0], np.broadcast(width_m, depth_m, gain).shape)
+    unit = thinnest_half_section_m(width_m, depth_m, 1.0, gain)
+    idx = np.searchsorted(_TAPER_CENTRES, floor_m / unit * (1 - 1e-12))
+    return _TAPER_CENTRES[np.minimum(idx, len(_TAPER_CENTRES) - 1)]
+
+
 _LEN_MIN = float(_SEG_CENTRES[_LENGTH][0])
 _YP = np.stack(np.meshgrid(_SEG_CENTRES[_YAW], _SEG_CENTRES[_PITCH], indexing="ij"), -1)
 _U_DIR = _bend_matrices(_YP[..., 0], _YP[..., 1])[..., :, 0]
@@ -429,8 +479,16 @@ class GeometryMask:
                     args[n] = _SEG_CENTRES[k][None, :]
                 else:
                     args[n] = _SEG_CENTRES[k][0]
+            floor = float(self.config.min_half_section_m)
+            if j != _TAPER:
+                # The completion takes the thinnest taper that still meets the floor.
+                args["taper"] = _taper_for_floor(floor, args["width_m"], args["depth_m"], args["gain"])
             rho = segment_bound_radius_m(**args) + self._margin
-            allowed[:, v] &= rho <= self.clearance[:, None] + 2 * _ROUNDING_M
+            ok = rho <= self.clearance[:, None] + 2 * _ROUNDING_M
+            if j == _TAPER and floor > 0:
+                thin = thinnest_half_section_m(args["width_m"], args["depth_m"], args["taper"], args["gain"])
+                ok &= thin >= floor * (1 - 1e-9)
+            allowed[:, v] &= ok
 
     # ----- state updates -------------------------------------------------------------------
     def advance(self, pos: int, tokens: np.ndarray, live: np.ndarray) -> None:

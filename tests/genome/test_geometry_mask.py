@@ -201,6 +201,8 @@ def test_a_straight_appendage_stops_before_leaving_the_grid():
         for j, v in enumerate(straight):
             if j == 3:  # length: the longest the mask allows
                 v = int(np.flatnonzero(g.allowed()[0])[-1]) - VALUE_OFFSET
+            elif j == 10:  # taper: the thinnest the mask allows (its floor keeps the solid whole)
+                v = int(np.flatnonzero(g.allowed()[0])[0]) - VALUE_OFFSET
             g.step(np.array([VALUE_OFFSET + v]))
     (d,) = g.designs()
     assert stopped_with_grammar_allowing_extend
@@ -231,14 +233,23 @@ def test_design_tokens_pass_the_mask_when_the_design_is_clear():
     for k, i in enumerate(built):
         spokes[i] = replace(spokes[i], azimuth_rad=-math.pi / 2 + k * math.pi, elevation=0.0)
     chains = tuple(
-        tuple(replace(s, yaw_bend_rad=0.0, pitch_bend_rad=0.0, width_m=0.015, depth_m=0.015, length_m=0.04)
+        tuple(replace(s, yaw_bend_rad=0.0, pitch_bend_rad=0.0, width_m=0.015, depth_m=0.015, length_m=0.04,
+                      taper=1.0)
               for s in c)
         for c in d.appendages
     )  # fmt: skip
     d = replace(d, spokes=tuple(spokes), appendages=chains)
     t = design_to_tokens(d)
     assert accepts(t, geometric=True).all()
-    assert compile_design(d).geometric_valid
+    assert compile_design(d).valid
+    # The same body with a needle-thin segment (taper 0.1: 0.7 mm at its end) is refused.
+    thin = replace(
+        d, appendages=((replace(d.appendages[0][0], taper=0.1),) + d.appendages[0][1:],) + d.appendages[1:]
+    )
+    assert not accepts(design_to_tokens(thin), geometric=True).all()
+    g = GrammarBatch(1, geometric=True, geometry=GeometryMaskConfig(min_half_section_m=0.0))
+    tokens = design_to_tokens(thin)
+    assert all(g.step(tokens[k : k + 1], strict=False)[0] for k in range(1, len(tokens)))  # floor off: legal
 
 
 def test_bad_options_are_refused():
@@ -248,6 +259,8 @@ def test_bad_options_are_refused():
         GeometryMaskConfig(margin_m=float("nan"))
     with pytest.raises(ValueError, match="grid_side_m"):
         GeometryMaskConfig(grid_side_m=0.3)
+    with pytest.raises(ValueError, match="min_half_section_m"):
+        GeometryMaskConfig(min_half_section_m=0.005)  # the thinnest bins could not meet it
     with pytest.raises(ValueError, match="geometric=False"):
         GrammarBatch(2, geometry=GeometryMaskConfig())
 
