@@ -8,9 +8,13 @@ the pipeline (compile → motor fit), so the rejection landscape is the real one
   motors fit, less :data:`TOPOLOGY_PENALTY_M` per segment of difference between its
   topology and a target topology given in the run's config.
 
-Tiers set the fit check's measuring lattice: ``screen`` 2 mm (about 0.1 s a design on
-one core; over 8 sampled designs every joint's verdict and share equalled the 1 mm ones),
-``full`` 1 mm, FAB's default (about 0.8 s).
+Tiers: ``full`` runs the fabrication stage's fit check on every joint; ``screen`` stops at
+the first joint that cannot be placed (``plan_mounts(stop_at_failure=True)``, FAB's fast
+verdict: the same pass/fail, about 0.26 s against 0.89 s on two-appendage sampled designs,
+one core of the loaded machine). The motor-fit ``stage_score`` is the share of the way
+through the joints (appendage-major, proximal first) the body got: each joint that fits
+counts 1, the failing one its closeness (:func:`joint_closeness`); ``full`` averages every
+joint's.
 """
 
 from __future__ import annotations
@@ -19,17 +23,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from backend.compiler import CompiledDesign, compile_design
+from backend.compiler import FIT_RESOLUTION, CompiledDesign, compile_design
 from backend.design import MAX_APPENDAGES, Design
 from backend.evolution._fitness import Outcome, rejected
-from backend.fabrication import FitConfig, plan_mounts
+from backend.fabrication import FitConfig, JointMount, plan_mounts
 
-FIT_PITCH_M: dict[str, float] = {"screen": 0.002, "full": 0.001}
-"""Fit-check lattice pitch per tier (see the module docstring for the measurement)."""
-COMPILE_RESOLUTION = 32
-"""Voxels per side for the validity check: the fit check reads the parts' SDFs, not the
-voxels, and at 32³ (5 mm voxels) compiling costs ~16 ms against ~18 ms at 64³, with the
-same validity on the designs we checked; the genome model reads 32³ too."""
+TIERS: tuple[str, ...] = ("screen", "full")
+"""``screen``: the fit check stops at the first joint that fails; ``full``: every joint."""
 TOPOLOGY_PENALTY_M = 0.05
 """Fitness lost per segment of L1 distance between the body's topology and the target
 (sorted counts, padded with zeros to five): about one segment's length, so getting the
@@ -40,7 +40,8 @@ def _compile_stage(design: Design) -> tuple[CompiledDesign | None, Outcome | Non
     """Compile; on failure the ``compile`` rejection, scored by the share of parts that
     no validity reason names."""
     try:
-        compiled = compile_design(design, resolution=COMPILE_RESOLUTION)
+        # The fabrication stage's own compile (FIT_RESOLUTION), so both see the same body.
+        compiled = compile_design(design, resolution=FIT_RESOLUTION)
     except ValueError as exc:  # the compiler raises ValueError on a body it cannot build
         return None, rejected("compile", 0.0, message=str(exc))
     if compiled.valid:
@@ -51,14 +52,31 @@ def _compile_stage(design: Design) -> tuple[CompiledDesign | None, Outcome | Non
     return None, rejected("compile", score, codes=sorted({r.code for r in compiled.reasons}))
 
 
+def joint_closeness(m: JointMount, cfg: FitConfig) -> float:
+    """∈ [0, 1]: 1 for a joint whose motor fits, else the mean of its three shares, each
+    over its threshold and capped at 1 (servo enclosure, the frame's insert walls in the
+    parent, the hinge frame's in the child)."""
+    if m.fits:
+        return 1.0
+    ratios = (
+        m.enclosed / cfg.min_enclosed,
+        m.backing.get(m.mount, 0.0) / cfg.min_backing,
+        m.hinge_backing / cfg.min_backing,
+    )
+    return float(np.mean(np.clip(ratios, 0.0, 1.0))) * 0.999  # a failing joint stays below 1
+
+
 def _fit_stage(compiled: CompiledDesign, tier: str) -> Outcome | None:
-    """Motor fit; on failure the ``motor_fit`` rejection scored by the share of joints
-    whose motor fits."""
-    mounts = plan_mounts(compiled, config=FitConfig(sample_pitch_m=FIT_PITCH_M[tier]))
-    fits = np.array([m.fits for m in mounts], dtype=bool)
-    if fits.all():
+    """Motor fit; on failure the ``motor_fit`` rejection with the score of the module
+    docstring."""
+    cfg = FitConfig()
+    mounts = plan_mounts(compiled, config=cfg, stop_at_failure=tier == "screen")
+    n_joints = compiled.design.n_joints
+    if len(mounts) == n_joints and all(m.fits for m in mounts):
         return None
-    return rejected("motor_fit", float(fits.mean()), joints_fit=int(fits.sum()), joints=len(fits))
+    close = np.array([joint_closeness(m, cfg) for m in mounts], dtype=np.float64)
+    fit = int(sum(m.fits for m in mounts))
+    return rejected("motor_fit", float(close.sum() / n_joints), joints_fit=fit, joints=n_joints)
 
 
 def reach(design: Design, *, tier: str = "screen") -> Outcome:

@@ -109,36 +109,36 @@ def _topology_reach(design: Design, tier: str, seed: int, params: Mapping[str, A
     return _geometric.topology_reach(design, target=params["topology"], tier=tier)
 
 
-# Seconds per evaluation: benchmarks/bench_evolve.py measured mean over sampled designs,
-# one process on the shared 2-core machine (compile at 32³ + fit check).
+# Seconds per evaluation: fit check on valid two-appendage sampled designs, one core of the
+# shared, loaded 2-core machine (0.26 s stopping at the first failing joint, 0.89 s for all).
 _GEOMETRIC: tuple[Objective, ...] = (
     Objective(
         "reach",
         "screen",
-        "total appendage length (m) of a body whose motors all fit; fit checked on a 2 mm lattice",
-        0.1,
+        "total appendage length (m) of a body whose motors all fit; the fit check stops at the first misfit",
+        0.3,
         _reach,
     ),
     Objective(
         "reach",
         "full",
-        "total appendage length (m) of a body whose motors all fit; fit checked on FAB's 1 mm lattice",
-        0.8,
+        "total appendage length (m) of a body whose motors all fit; every joint's fit scored",
+        0.9,
         _reach,
     ),
     Objective(
         "topology-reach",
         "screen",
         "mean tip reach (m) of a buildable body, less 5 cm per segment off the target topology",
-        0.1,
+        0.3,
         _topology_reach,
         ("topology",),
     ),
     Objective(
         "topology-reach",
         "full",
-        "mean tip reach (m) of a buildable body, less 5 cm per segment off the target topology (1 mm fit)",
-        0.8,
+        "mean tip reach (m) of a buildable body, less 5 cm per segment off the target topology (all joints)",
+        0.9,
         _topology_reach,
         ("topology",),
     ),

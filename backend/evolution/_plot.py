@@ -14,8 +14,8 @@ import numpy as np
 
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf")
 """Series colours in order (colour-blind-safe enough for up to seven series)."""
-_W, _H = 720, 420
-_L, _R, _T, _B = 70, 190, 40, 50  # margins: the legend sits on the right
+_W, _H = 800, 420
+_L, _R, _T, _B = 70, 270, 40, 50  # margins: the legend sits on the right
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from backend.compiler import FIT_RESOLUTION, compile_design
 from backend.design import sample_design
 from backend.evolution import STAGE_ORDER, ObjectiveError, get_objective, list_objectives, objective_keys
 from backend.evolution._geometric import tip_reach_m, topology_distance
+from tests.fabrication._designs import arm_design, segment
 
 
 def test_every_registered_objective_evaluates_a_design() -> None:
@@ -48,26 +50,26 @@ def test_topology_distance_by_hand() -> None:
 
 
 def test_reach_scores_a_buildable_body_by_its_length() -> None:
-    # Find a sampled design whose motors all fit and check the objective's numbers by hand.
-    rng = np.random.default_rng(0)
-    reach = get_objective("reach/screen")
-    seen = set()
-    for _ in range(60):
-        d = sample_design(rng, segment_counts=[1])
-        out = reach.evaluate(d, "screen", 0, {})
-        seen.add(out.stage)
-        if out.stage == "ok":
-            assert (
-                out.fitness
-                == pytest.approx(d.appendage_length_m)
-                == pytest.approx(d.appendages[0][0].length_m)
-            )
-            topo = get_objective("topology-reach/screen").evaluate(d, "screen", 0, {"topology": [2]})
-            from backend.compiler import compile_design
+    # One straight appendage of fat 6 cm segments on a spoke whose tip is 10 cm out along +x.
+    arm = arm_design([segment(), segment(), segment(length_m=0.03)])
+    for tier in ("screen", "full"):
+        out = get_objective("reach", tier).evaluate(arm, tier, 0, {})
+        assert (out.stage, out.fitness, out.stage_score) == ("ok", pytest.approx(0.15), 1.0)
+    assert tip_reach_m(compile_design(arm, resolution=FIT_RESOLUTION)) == pytest.approx([0.25])
+    topo = get_objective("topology-reach/screen").evaluate(arm, "screen", 0, {"topology": [2, 1]})
+    # Topology (3,) against (2, 1): |3 - 2| + |0 - 1| = 2 segments off.
+    assert topo.details == {"tip_reach_m": pytest.approx(0.25), "topology_distance": 2}
+    assert topo.fitness == pytest.approx(0.25 - 2 * 0.05)
 
-            r = float(tip_reach_m(compile_design(d, resolution=32)).mean())
-            assert topo.details["tip_reach_m"] == pytest.approx(r)
-            assert topo.fitness == pytest.approx(r - 0.05 * 1)
-            return
-        assert out.fitness in (-1000.0, -950.0) and 0.0 <= out.stage_score <= 1.0
-    pytest.fail(f"no one-segment design passed the fit in 60 draws (stages seen: {seen})")
+
+def test_motor_fit_score_is_how_far_through_the_joints_the_body_got() -> None:
+    thin = segment(width_m=0.01, depth_m=0.01)
+    arm = arm_design([segment(), thin, segment()])  # the thin segment cannot hold the next servo
+    screen = get_objective("reach/screen").evaluate(arm, "screen", 0, {})
+    full = get_objective("reach/full").evaluate(arm, "full", 0, {})
+    assert screen.stage == full.stage == "motor_fit"
+    assert screen.fitness == full.fitness == -950.0  # flat value; graded later
+    assert screen.details["joints"] == 3 and screen.details["joints_fit"] >= 1
+    # The first joint fits (1 of 3), the failing one adds its closeness < 1; screen stops there.
+    assert 1 / 3 <= screen.stage_score < 2 / 3
+    assert full.stage_score >= screen.stage_score - 1e-12
