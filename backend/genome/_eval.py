@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from backend.compiler import compile_design
+from backend.compiler import VALIDITY_RESOLUTION, compile_design
 from backend.design import Design
 from backend.genome._data import load_split
 from backend.genome._decoded import DecodedEvalConfig, evaluate_decoded
@@ -142,7 +142,7 @@ def _same_topology(a: list[Design], b: list[Design]) -> np.ndarray:
 
 
 def _geometric_valid(designs: list[Design]) -> np.ndarray:
-    return np.array([compile_design(d, resolution=128).geometric_valid for d in designs])
+    return np.array([compile_design(d, resolution=VALIDITY_RESOLUTION).geometric_valid for d in designs])
 
 
 def _decoded(

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backend.compiler import GRID_SIDE_M, GridSpec
+from backend.compiler import GRID_SIDE_M, VALIDITY_RESOLUTION, GridSpec
 from backend.design import (
     HUB_PARAMS,
     MAX_SEGMENTS,
@@ -67,7 +67,7 @@ segment passes the same test despite rounding."""
 class GeometryMaskConfig:
     """Options of the geometric mask."""
 
-    margin_m: float = GridSpec(resolution=128).pitch_m
+    margin_m: float = GridSpec(resolution=VALIDITY_RESOLUTION).pitch_m
     """Added to every capsule radius: covers the smooth blend between a segment's body and
     lobe and leaves at least two margins between appendages (default one voxel at 128³)."""
     grid_side_m: float = GRID_SIDE_M
