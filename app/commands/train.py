@@ -63,8 +63,6 @@ def _train(args: argparse.Namespace) -> int:
     _check_out(args)
     design = load_design(args.design, args.index)
 
-    import warnings
-
     from tqdm import tqdm
 
     from backend.simulation._policy_train import ResumeMismatchError, train_policy
@@ -86,38 +84,38 @@ def _train(args: argparse.Namespace) -> int:
         print(f"rejected at stage {setup.stage}: fitness {setup.fitness:g} ({setup.reason})")
         return 0
 
+    from backend.simulation._presets import get_preset
+
+    total_its = args.iterations or get_preset(args.preset).iterations_for(args.task)
     bars: dict[str, tqdm] = {}
 
     def progress(stage: str, fraction: float) -> None:
         if args.quiet:
             return
-        if stage not in bars:
-            total = 100
-            unit = "%" if stage == "fitness" else " it"
-            desc = "train" if stage == "train" else "fitness replay"
-            bars[stage] = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=True)
-        b = bars[stage]
-        b.n = round(100 * fraction)
-        b.refresh()
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        try:
-            res = train_policy(
-                setup,
-                task,
-                args.preset,
-                args.out,
-                resume=args.resume,
-                seed=args.seed,
-                progress=progress,
-                iterations=args.iterations,
+        if stage not in bars:  # one bar per stage: PPO iterations, then the fitness replay (%)
+            total, desc, unit = (
+                (total_its, "train", "it") if stage == "train" else (100, "fitness replay", "%")
             )
-        except ResumeMismatchError as exc:
-            raise CliError(str(exc)) from None
-        finally:
-            for b in bars.values():
-                b.close()
+            bars[stage] = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr)
+        b = bars[stage]
+        b.update(round(fraction * b.total) - b.n)
+
+    try:
+        res = train_policy(
+            setup,
+            task,
+            args.preset,
+            args.out,
+            resume=args.resume,
+            seed=args.seed,
+            progress=progress,
+            iterations=args.iterations,
+        )
+    except ResumeMismatchError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        for b in bars.values():
+            b.close()
     unit = {"rotate": "rad/s", "pick": "s held"}.get(args.task, "")
     terms = ", ".join(f"{k} {v:+.3g}" for k, v in res.terms.items())
     print(
