@@ -48,7 +48,7 @@ bench-jobs: install
 	$(BIN)/python benchmarks/bench_jobs.py
 
 bench-kit: install
-	$(BIN)/python benchmarks/bench_kit.py --n-share 300 --n-build 15 --gallery
+	$(BIN)/python benchmarks/bench_kit.py --n-share 300 --n-build 15 --joint-rates 40 --gallery
 
 bench-studio: install
 	$(BIN)/python benchmarks/bench_studio.py

@@ -58,8 +58,10 @@ n_build = int(sys.argv[2])
 out = []
 for d in designs:
     t = time.perf_counter()
-    fits = all(m.fits for m in plan_mounts(compile_design(d, resolution=64)))
-    out.append({"fits": fits, "fit_s": time.perf_counter() - t, "built": None})
+    ms = plan_mounts(compile_design(d, resolution=64))
+    fits = all(m.fits for m in ms)
+    out.append({"fits": fits, "fit_s": time.perf_counter() - t, "built": None,
+                "joints": [m.fits for m in ms], "codes_fit": [r.code for m in ms for r in m.reasons][:1]})
 order = sorted((i for i, o in enumerate(out) if o["fits"]), key=lambda i: designs[i].n_joints)
 for i in order[:n_build]:
     kit = build_kit(designs[i], config=PRESETS["preview"])
@@ -171,6 +173,28 @@ def buildable_share(n: int, seed: int, before: str, n_build: int) -> list:
             f"Joints in tried builds: {len(turned)}; lateral (S101) {lat}, servo turned about the hinge {trn}"
         )
     return [k for k in built.values() if not k.rejected]
+
+
+def joint_rates(n: int, seed: int, before: str) -> None:
+    """Per-joint fit share, this tree (every joint placed) against ``before``, on the first
+    ``n`` sampled valid designs (the design share is near zero for both: a design needs all)."""
+    designs = list(sample_designs(n, seed=seed, accept=_valid))
+    old = _old_verdicts(designs, before, 0)
+    new: Counter = Counter()
+    by_reason: Counter = Counter()
+    for d in designs:
+        for m in plan_mounts(compile_design(d, resolution=64)):
+            new[m.fits] += 1
+            by_reason[m.reasons[0].code if m.reasons else "fits"] += 1
+    total = new[True] + new[False]
+    print(f"\n## Per-joint fit, {len(designs)} sampled valid designs ({total} joints), seed {seed}\n")
+    if old:
+        o = [f for v in old for f in v["joints"]]
+        print(f"- before ({before}): {sum(o)} of {len(o)} joints fit ({sum(o) / len(o):.0%})")
+    print(
+        f"- after: {new[True]} of {total} joints fit ({new[True] / total:.0%}); first reason per joint: "
+        + ", ".join(f"{c} {v / total:.0%}" for c, v in by_reason.most_common())
+    )
 
 
 def print_checks(kits: list, title: str) -> None:
@@ -408,6 +432,49 @@ def slicer_check(kits: list, n_parts: int) -> None:
         )
 
 
+def slicer_support(kits: list, n_parts: int) -> None:
+    """PrusaSlicer on the laid-flat ``print/*.stl``: does it slice without re-orienting, and
+    how much does ``--support-material`` add against the kit's support estimate."""
+    import re
+    import shutil
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    exe = shutil.which("prusa-slicer")
+    if exe is None:
+        print("\n(slicer support check skipped: prusa-slicer is not on PATH)")
+        return
+    print(f"\n## Support: PrusaSlicer on print/*.stl, default profile ({n_parts} parts)\n")
+    print("| part | slices as laid | slicer g | with supports g | slicer support g | kit support g |")
+    print("|---|---|---:|---:|---:|---:|")
+    done = 0
+    base = [exe, "--export-gcode", "--filament-diameter", "1.75", "--filament-density", "1.24"]
+
+    def grams(stl: Path, out: Path, extra: list[str]) -> float | None:
+        run = subprocess.run(
+            [*base, *extra, "--output", str(out), str(stl)], capture_output=True, timeout=900
+        )
+        m = re.search(r"total filament used \[g\] = ([\d.]+)", out.read_text()) if out.exists() else None
+        return float(m.group(1)) if (m and not run.returncode) else None
+
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in (k for k in kits if not k.rejected):
+            for name, part in k.parts.items():
+                if done >= n_parts or part.layout is None:
+                    continue
+                stl = Path(tmp) / f"{done}.stl"
+                stl.write_bytes(k.files[f"print/{name}.stl"])
+                plain = grams(stl, Path(tmp) / f"{done}a.gcode", [])
+                sup = grams(stl, Path(tmp) / f"{done}b.gcode", ["--support-material"])
+                ok = "yes" if plain is not None else "no"
+                fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+                diff = None if plain is None or sup is None else sup - plain
+                est = part.layout.support_g
+                print(f"| {name} | {ok} | {fmt(plain)} | {fmt(sup)} | {fmt(diff)} | {est:.1f} |")
+                done += 1
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n-share", type=int, default=300, help="valid designs for the before/after share")
@@ -418,11 +485,15 @@ def main() -> None:
         "--n-timing", type=int, default=0, help="fit-passing designs timed, print preset (0: skip)"
     )
     ap.add_argument("--gallery", action="store_true", help="also build the gallery's designs (preview)")
+    ap.add_argument(
+        "--joint-rates", type=int, default=0, help="designs for the per-joint fit shares (0: skip)"
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pitch-study", action="store_true", help="also run the pitch study (slow)")
     ap.add_argument("--pitch-designs", type=int, default=3)
     ap.add_argument("--slicer", action="store_true", help="also compare PLA grams with prusa-slicer")
     ap.add_argument("--slicer-parts", type=int, default=12)
+    ap.add_argument("--hand", action="store_true", help="build the 15-joint hand (print preset) and slice it")
     args = ap.parse_args()
     print(f"# bench_kit on {platform.processor() or platform.machine()}, seed {args.seed}")
     print(f"Config (print preset): {PRESETS['print'].to_dict()}")
@@ -433,6 +504,8 @@ def main() -> None:
         print_checks(
             [(f"sampled {i}", k) for i, k in enumerate(built)], "Sampled designs that build (preview)"
         )
+    if args.joint_rates:
+        joint_rates(args.joint_rates, args.seed, args.before)
     if args.gallery:
         gallery("preview")
     if args.n_reject:
@@ -443,8 +516,20 @@ def main() -> None:
         timing(args.n_timing, args.seed, kits)
     if args.pitch_study:
         pitch_study(kits, args.pitch_designs)
+    if args.hand:
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+        from tests.fabrication._designs import paper_hand
+
+        hand = build_kit(paper_hand(), config=PRESETS["print"])
+        print_checks([("15-joint hand", hand)], "The 15-joint hand, print preset")
+        print(f"Seconds: {', '.join(f'{k} {v:.0f}' for k, v in hand.timings_s.items())}")
+        kits = [hand, *kits]
     if args.slicer:
         slicer_check(kits, args.slicer_parts)
+        slicer_support(kits, args.slicer_parts)
     print(f"\n(total {time.perf_counter() - t0:.0f} s)")
 
 

@@ -129,9 +129,8 @@ INSERT_HOLE_DEPTH_M = 6.5 * MM
 INSERT_WALL_M = 1.0 * MM
 """Least printed material around an insert (its side and its floor): about two 0.45 mm
 perimeters, what holds the knurl."""
-MIN_INSERTS = {"radial": 4, "lateral": 3, "h101": 4}
-"""Fewest inserts (of 6, 4, 6) a frame may be held by, modelled: an insert without its full
-wall in material is left out (its screw too), as long as this many remain, two per side."""
+FRAME_INSERTS = {"radial": 6, "lateral": 4, "h101": 6}
+"""Insert sites per frame: S102 and H101 six, S101 four (modelled)."""
 INSERT_BLOCK_M = INSERT_HOLE_DEPTH_M + INSERT_WALL_M
 """Material the inserts need behind a frame plate: hole depth plus the wall."""
 INSERT_MASS_KG = 0.00025

@@ -43,7 +43,7 @@ from backend.fabrication._hardware import (
     CABLE_SLOT_M,
     CAVITY_CLEARANCE_M,
     COLLISION_TOL_M3,
-    MIN_INSERTS,
+    FRAME_INSERTS,
     MM,
     SERVO_HORN_FROM_TOP_M,
     SERVO_SIZE_M,
@@ -74,12 +74,18 @@ class FitConfig:
 
     min_enclosed: float = 0.25
     """Share of the servo box + 2 mm wall that must lie inside the parent's solid."""
+    min_inserts: int = 4
+    """Fewest inserts a frame may be held by (of the S102's and H101's 6, the S101's 4); an
+    insert without its full wall in material is left out with its screw."""
     min_backing: float = 0.98
     """Share of a frame's insert walls (each insert with its 1 mm wall) that must lie inside
     the part it is screwed to: all of them, less the lattice's sampling error (the
     insert-wall check after carving asks the same of every insert, to 2 %)."""
     sample_pitch_m: float = 0.001
-    """Lattice pitch of the points that measure the shares."""
+    """Lattice pitch of the points that measure the insert-wall shares (a 1 mm wall needs 1 mm)."""
+    enclosure_pitch_m: float = 0.0015
+    """Pitch of the points that measure the servo's enclosure (its 25 % threshold is coarse:
+    1.5 mm moves the share by under 1 %, at a third of the 1 mm cost; 60 % of the fit time)."""
     turns: bool = True
     """Try the servo turned about the hinge (``TURNS_RAD``); False: along the parent only."""
 
@@ -114,7 +120,7 @@ class JointMount:
     candidates: int = 0
     """Candidates that passed the share checks (of ``len(TURNS_RAD) * len(MOUNTS)``)."""
     unused: tuple[str, ...] = ()
-    """Insert screws left out: their insert has no full wall in material (``MIN_INSERTS``)."""
+    """Insert screws left out: their insert has no full wall in material (``FitConfig.min_inserts``)."""
     turn_rad: float = 0.0
     """Turn of the servo about the hinge from the parent's long axis."""
     reasons: list[Reason] = field(default_factory=list)
@@ -236,11 +242,22 @@ def used_screws(T: np.ndarray, mount: str, unused: tuple[str, ...]) -> list[Scre
     return [s for s in frame_screws(T, mount) + h101_screws(T) if s.name not in unused]
 
 
+def _inside(part: Part, cuts: list[KnuckleCut], pts: np.ndarray) -> np.ndarray:
+    """(N,) bool: points inside the split ``part`` (points outside its bounds are not
+    evaluated: they cannot be inside)."""
+    lo, hi = part.bounds_m
+    near = np.all((pts >= lo) & (pts <= hi), axis=1)
+    out = np.zeros(len(pts), dtype=bool)
+    if near.any():
+        out[near] = split_sdf(part, cuts, pts[near]) < 0.0
+    return out
+
+
 def _wall_shares(part: Part, cuts: list[KnuckleCut], screws: list[Screw], pitch_m: float) -> dict[str, float]:
     """Screw name → share of its insert wall inside the split ``part``."""
     walls = [(s.name, s.insert_wall) for s in screws if s.insert_wall is not None]
     pts = [b.sample_points(pitch_m) for _, b in walls]
-    inside = split_sdf(part, cuts, np.concatenate(pts)) < 0.0
+    inside = _inside(part, cuts, np.concatenate(pts))
     out, k = {}, 0
     for (name, _), p in zip(walls, pts, strict=True):
         out[name] = float(np.mean(inside[k : k + len(p)]))
@@ -250,8 +267,7 @@ def _wall_shares(part: Part, cuts: list[KnuckleCut], screws: list[Screw], pitch_
 
 def _inside_share(part: Part, cuts: list[KnuckleCut], boxes: list[Box], pitch_m: float) -> float:
     """Share of the boxes' volume (sampled) inside the split ``part``."""
-    pts = np.concatenate([b.sample_points(pitch_m) for b in boxes])
-    return float(np.mean(split_sdf(part, cuts, pts) < 0.0))
+    return float(np.mean(_inside(part, cuts, np.concatenate([b.sample_points(pitch_m) for b in boxes]))))
 
 
 def servo_frame(
@@ -313,8 +329,8 @@ class _Candidate:
         fam = "radial" if self.mount == "radial" else "lateral"
         return min(
             self.enclosed - cfg.min_enclosed,
-            self.backing[self.mount] - MIN_INSERTS[fam] / (6 if fam == "radial" else 4),
-            self.hinge - MIN_INSERTS["h101"] / 6,
+            self.backing[self.mount] - cfg.min_inserts / FRAME_INSERTS[fam],
+            self.hinge - cfg.min_inserts / FRAME_INSERTS["h101"],
         )
 
 
@@ -348,7 +364,7 @@ def plan_mounts(
         cands: list[_Candidate] = []
         for turn in turns:
             T = servo_frame(sf.joint_m, axis, parent_x, turn)
-            enclosed = _inside_share(parent, cuts, [servo_pocket(T)], pitch)
+            enclosed = _inside_share(parent, cuts, [servo_pocket(T)], cfg.enclosure_pitch_m)
             hinge_walls = _wall_shares(child, cuts, h101_screws(T), pitch)
             for m in MOUNTS:
                 frame_walls = _wall_shares(parent, cuts, frame_screws(T, m), pitch)
@@ -411,24 +427,24 @@ def _fit_reasons(name: str, parent_name: str, c: _Candidate, cfg: FitConfig) -> 
             )
         )
     fam = "radial" if c.mount == "radial" else "lateral"
-    n_frame = 6 if fam == "radial" else 4
+    n_frame = FRAME_INSERTS[fam]
     have = round(c.backing[c.mount] * n_frame)
-    if have < MIN_INSERTS[fam]:
+    if have < cfg.min_inserts:
         out.append(
             Reason(
                 "frame_not_backed",
                 f"joint {name}: {parent_name} has material for {have} of the {c.mount} frame's "
-                f"{n_frame} inserts with their 1 mm wall; it needs {MIN_INSERTS[fam]}",
+                f"{n_frame} inserts with their 1 mm wall; it needs {cfg.min_inserts}",
                 (name,),
             )
         )
     have_h = round(c.hinge * 6)
-    if have_h < MIN_INSERTS["h101"]:
+    if have_h < cfg.min_inserts:
         out.append(
             Reason(
                 "hinge_frame_not_backed",
                 f"joint {name}: {name} has material for {have_h} of the hinge frame's 6 inserts "
-                f"with their 1 mm wall; it needs {MIN_INSERTS['h101']}",
+                f"with their 1 mm wall; it needs {cfg.min_inserts}",
                 (name,),
             )
         )
