@@ -73,6 +73,10 @@ def evaluate_fitness(
     if tier not in TIERS:
         raise ValueError(f"unknown tier {tier!r}; tiers: {', '.join(TIERS)}")
     t0 = time.perf_counter()
+    if tier == "screen" and not (overrides and "objects" in overrides):
+        from backend.simulation._screen import SCREEN_OBJECT
+
+        overrides = {**(overrides or {}), "objects": SCREEN_OBJECT}  # the screen runs one object
     task_obj = load(task, overrides)
     if progress is not None:
         progress("setup", 0.0)

@@ -17,8 +17,10 @@ import numpy as np
 from backend.design import Design
 from backend.simulation._objects import ObjectSpec
 
-DIST_CUTOFF_M = 0.1
-"""Distance sensors report at most this (a link farther from the object reads 0.1 m)."""
+DIST_CUTOFF_M = 0.03
+"""Distance sensors report at most this (a segment farther from the object reads 3 cm).
+A small cutoff lets MuJoCo skip far piece pairs by their bounding boxes: at 0.1 m the
+sensors cost 40x the rest of a step (measured: 320 vs 13,900 steps/s)."""
 PARKED_OBJECT_POS_M = (0.0, 0.0, -1.0)
 """Where a scene's object starts before the pose search places it."""
 
@@ -78,9 +80,12 @@ class Layout:
     """Lowest point of the printed root in the world, as mounted."""
     root_top_z_m: float
     """Highest point of the printed root in the world, as mounted."""
+    object_radius_m: float
+    """Half the object's smallest extent (tip distances are measured to this sphere)."""
     sensors: dict[str, tuple[int, int]] = field(default_factory=dict)
-    """Sensor name -> (address, dimension) in ``sensordata``: ``dist/<link>`` (distance to
-    the object, m, capped at :data:`DIST_CUTOFF_M`), ``touch/<tip>`` (found, force x 3, N),
+    """Sensor name -> (address, dimension) in ``sensordata``: ``dist/<segment>`` (distance
+    to the object, m, capped at :data:`DIST_CUTOFF_M`; pose-search models only), ``tip/<tip>``
+    (the tip's distal point in the object frame, m), ``touch/<tip>`` (found, force x 3, N),
     ``self/<a>/<b>`` (found, force x 3 between two appendages)."""
 
 
@@ -160,8 +165,21 @@ class SimState:
         return self.sensordata[:, adr : adr + dim]
 
     def link_distances(self, lay: Layout) -> np.ndarray:
-        """(N, n_links) distance of each link's collision pieces to the object, m (capped)."""
-        return np.stack([self.sensor(lay, f"dist/{n}")[:, 0] for n in lay.link_names], axis=1)
+        """(N, n_segments) distance of each segment's collision pieces to the object, m
+        (capped at :data:`DIST_CUTOFF_M`; the root has no distance sensor)."""
+        return np.stack([self.sensor(lay, f"dist/{n}")[:, 0] for n in lay.link_names[1:]], axis=1)
+
+    def tip_distances(self, lay: Layout) -> np.ndarray:
+        """(N, n_tips) distance from each tip's distal point to the object, m: its distance
+        to the object's centre less :attr:`Layout.object_radius_m`, at least 0 (the
+        paper's d_i, approximated by a sphere: cheap enough to read every physics step)."""
+        return np.stack(
+            [
+                np.maximum(np.linalg.norm(self.sensor(lay, f"tip/{n}"), axis=1) - lay.object_radius_m, 0.0)
+                for n in lay.tip_names
+            ],
+            axis=1,
+        )
 
     def tip_forces(self, lay: Layout) -> np.ndarray:
         """(N, n_tips) contact force magnitude between each tip and the object, N."""
@@ -198,7 +216,12 @@ def robot_spec_from_kit(kit):
 
     if kit.rejected or "robot.xml" not in kit.files:
         raise ValueError("the kit was rejected: it has no robot.xml")
-    assets = {name.split("/")[-1]: data for name, data in kit.files.items() if name.endswith(".stl")}
+    # robot.xml's meshdir is parts/ (the assembly frame); print/*.stl are the same parts laid flat
+    assets = {
+        name.removeprefix("parts/"): data
+        for name, data in kit.files.items()
+        if name.startswith("parts/") and name.endswith(".stl")
+    }
     return mujoco.MjSpec.from_string(kit.files["robot.xml"].decode(), assets=assets)
 
 
@@ -225,10 +248,15 @@ def build_scene(
     table_top_z_m: float | None = None,
     floor_z_m: float = -0.5,
     friction: float = 1.0,
+    distance_sensors: bool = False,
 ):
     """Compiled ``(MjModel, Layout)`` of the kit's robot mounted by ``mount`` with ``obj``
     (free, parked below the scene until placed) and a table whose top is at
-    ``table_top_z_m`` (none if ``None``); a floor at ``floor_z_m`` catches drops."""
+    ``table_top_z_m`` (none if ``None``); a floor at ``floor_z_m`` catches drops.
+
+    ``distance_sensors`` adds exact segment-to-object distances (``dist/<segment>``) for the
+    neutral-pose search; they cost several physics steps each, so task models go without
+    and read the cheap ``tip/<tip>`` frame sensors (a tip's distal point in the object frame)."""
     import mujoco
 
     spec = robot_spec_from_kit(kit)
@@ -271,7 +299,7 @@ def build_scene(
     firsts, tips = appendage_structure(kit)
     link_names = tuple(b.name for b in spec.bodies if b.name not in ("world", "object"))
     sensor_names = []
-    for name in link_names:
+    for name in link_names[1:] if distance_sensors else ():  # segments: the root is the palm
         s = spec.add_sensor(
             name=f"dist/{name}",
             type=mujoco.mjtSensor.mjSENS_GEOMDIST,
@@ -281,6 +309,20 @@ def build_scene(
             refname="object",
         )
         s.cutoff = DIST_CUTOFF_M
+        sensor_names.append(s.name)
+    for name in tips:
+        v = np.asarray(kit.parts[name].carved.vertices)
+        joint = next(m.joint_m for m in kit.mounts if m.child == name)
+        distal = v[np.argmax(np.linalg.norm(v - joint, axis=1))]  # the tip's farthest point
+        spec.body(name).add_site(name=f"tip_{name}", pos=(distal - joint).tolist(), size=[0.003, 0, 0])
+        s = spec.add_sensor(
+            name=f"tip/{name}",
+            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"tip_{name}",
+            reftype=mujoco.mjtObj.mjOBJ_BODY,
+            refname="object",
+        )
         sensor_names.append(s.name)
     found_force = (1 << 0) | (1 << 1)  # mjtConDataField bits: found, force
     netforce = 3  # reduce="netforce"
@@ -332,6 +374,7 @@ def build_scene(
         root_pos_m=np.asarray(mount.pos_m, dtype=np.float64),
         root_bottom_z_m=float(z.min()),
         root_top_z_m=float(z.max()),
+        object_radius_m=0.5 * min(obj.size_m),
         sensors=sensors,
     )
     return model, lay

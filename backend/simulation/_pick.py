@@ -150,7 +150,7 @@ class Pick(Task):
     def observe(self, lay: Layout, state: SimState, ts: TaskState, prev_ctrl: np.ndarray) -> np.ndarray:
         """[joint angles (nu), previous targets (nu), object position - hold point (3),
         object quaternion (4), linear (3) and angular (3) velocity, tip distances (n_tips)]."""
-        d = np.stack([state.sensor(lay, f"dist/{t}")[:, 0] for t in lay.tip_names], axis=1)
+        d = state.tip_distances(lay)
         return np.concatenate(
             [
                 state.joint_q(lay),
@@ -171,7 +171,7 @@ class Pick(Task):
         p = state.object_pos(lay)
         h = p[:, 2] - ts["p0"][:, 2]
         r = np.linalg.norm(p[:, :2] - ts["p0"][:, :2], axis=1)
-        d_tip = np.stack([state.sensor(lay, f"dist/{t}")[:, 0] for t in lay.tip_names], axis=1)
+        d_tip = state.tip_distances(lay)
         f_tip = np.clip(state.tip_forces(lay), 0.0, c.touch_force_n)
         n_touch = (state.tip_forces(lay) > 0).sum(axis=1)
         v = np.linalg.norm(state.object_linvel(lay), axis=1)

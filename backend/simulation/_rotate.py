@@ -64,6 +64,7 @@ class Rotate(Task):
     name = "rotate"
     config_cls = RotateConfig
     config: RotateConfig
+    uses_sensors = False  # object state and joints only
 
     def mounts(self, *, root_extent_z_m: float = 0.0, object_height_m: float = 0.0) -> list[Mount]:
         """Root up, and tilted 10° about x or y (a tilted palm can cradle an object that

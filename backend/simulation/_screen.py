@@ -23,6 +23,10 @@ import numpy as np
 from backend.simulation._model import SimState
 from backend.simulation._setup import Setup
 
+SCREEN_OBJECT = "cube_6cm"
+"""The object the screen tier uses unless the task's ``objects`` is overridden (one object
+keeps it to seconds; the setup settles only what it simulates)."""
+
 
 @dataclass(frozen=True)
 class ScreenConfig:

@@ -8,7 +8,7 @@ close the body came to passing the stage where it stopped, for graded rejection)
    locked, a part splits). Score: share of joints whose motor fits.
 3. ``pose`` (−900): no neutral pose: no mount × joint pose × object placement brings
    enough segments close to the object without self-collision. Score: how near the
-   nearest required segments came (1 at the threshold, 0 at the sensor cutoff).
+   nearest required segments came (1 at the threshold, 0 at the 3 cm sensor cutoff).
 4. ``drop`` (−850): poses exist, but the object does not come to rest (it rolls off the
    root, or the fingers knock it away) in any of them. Score: the best share of the
    settling time the object stayed in place.
@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 
 from backend.design import Design
-from backend.simulation._model import Layout, Mount, SimState, build_scene, kit_for
+from backend.simulation._model import DIST_CUTOFF_M, Layout, Mount, SimState, build_scene, kit_for
 from backend.simulation._objects import OBJECTS, ObjectSpec, object_names
 from backend.simulation._task import Task
 
@@ -172,6 +172,20 @@ def _landing_z(model, data, xy: np.ndarray, obj: ObjectSpec, robot_geoms: set) -
     return max(hits) + obj.half_height_m
 
 
+def _sensors_at(model, data, states: np.ndarray) -> np.ndarray:
+    """Sensor values (B, nsensordata) at full-physics ``states`` (B, nstate). The distance
+    sensors cost several times a whole physics step, so rollouts run with sensors off and
+    read them only where needed."""
+    import mujoco
+
+    out = np.empty((len(states), model.nsensordata))
+    for i, s in enumerate(states):
+        mujoco.mj_setState(model, data, s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(model, data)
+        out[i] = data.sensordata
+    return out
+
+
 def _reaching_pose(model, data, lay, obj, robot, table_z, cfg) -> np.ndarray | None:
     """Joint angles that bring the segments closest to the object placed at the root's
     centre (coordinate descent on the summed segment distances, no self-collision)."""
@@ -268,7 +282,7 @@ def prepare(
     best_stay = 0.0
     chosen = None
     for mount in mounts:
-        model, lay = build_scene(kit, mount, ref, table_top_z_m=table_z)
+        model, lay = build_scene(kit, mount, ref, table_top_z_m=table_z, distance_sensors=True)
         data = mujoco.MjData(model)
         robot = set(_robot_geoms(model).tolist())
         mid, half = 0.5 * (lay.ctrl_low + lay.ctrl_high), 0.5 * (lay.ctrl_high - lay.ctrl_low)
@@ -318,7 +332,11 @@ def prepare(
         nstep = int(round(cfg.settle_s / model.opt.timestep))
         ctrl = np.array([poses[pi] for pi, _, _ in meta])[:, None, :].repeat(nstep, axis=1)
         datas = [mujoco.MjData(model) for _ in range(cfg.nthread)]
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # see _sensors_at
         st, sd = mujoco.rollout.rollout(model, datas, x0, ctrl)
+        model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        sd = sd.copy()
+        sd[:, -1] = _sensors_at(model, data, st[:, -1])
         n, T = st.shape[:2]
         s_all = SimState.from_rollout(model, st, sd)
         pos = s_all.object_pos(lay).reshape(n, T, 3)
@@ -328,10 +346,11 @@ def prepare(
         )
         stay_share = np.cumprod(in_place, axis=1).mean(axis=1)
         end = SimState.from_rollout(model, st[:, -1], sd[:, -1])
-        dist = end.link_distances(lay)[:, 1:]  # segments only (the root is the palm)
+        dist = end.link_distances(lay)
         near = (dist < cfg.near_m).sum(axis=1)
         nearest = np.sort(dist, axis=1)[:, :need]
-        near_score = np.clip(1.0 - (nearest - cfg.near_m) / (0.1 - cfg.near_m), 0.0, 1.0).mean(axis=1)
+        span = DIST_CUTOFF_M - cfg.near_m
+        near_score = np.clip(1.0 - (nearest - cfg.near_m) / span, 0.0, 1.0).mean(axis=1)
         v = np.linalg.norm(end.object_linvel(lay), axis=1)
         w = np.linalg.norm(end.object_angvel(lay), axis=1)
         rest = (v < cfg.rest_speed_m_s) & (w < cfg.rest_spin_rad_s) & in_place[:, -1]
@@ -403,7 +422,9 @@ def _settle_objects(design, task, kit, mount, q0, xy, cfg, t0, details) -> Setup
         mujoco.mj_forward(model, data)
         x0 = _full_state(model, data)[None]
         nstep = int(round(cfg.settle_s / model.opt.timestep))
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         st, sd = mujoco.rollout.rollout(model, [mujoco.MjData(model)], x0, np.tile(q0, (1, nstep, 1)))
+        model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         end = SimState.from_rollout(model, st[:, -1], sd[:, -1])
         p = end.object_pos(lay)[0]
         v = float(np.linalg.norm(end.object_linvel(lay)[0]))
@@ -412,6 +433,8 @@ def _settle_objects(design, task, kit, mount, q0, xy, cfg, t0, details) -> Setup
             continue
         s = st[0, -1].copy()
         s[0] = 0.0  # time
+        if not task.uses_sensors:
+            model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         models.append(model)
         states.append(s)
         kept.append(name)

@@ -53,6 +53,9 @@ class Task(ABC):
 
     name: ClassVar[str]
     config_cls: ClassVar[type[TaskConfig]]
+    uses_sensors: ClassVar[bool] = True
+    """Whether its functions read ``sensordata``. If not, :func:`prepare` returns models with
+    sensors disabled (``mjDSBL_SENSOR``), which saves their cost at every physics step."""
 
     def __init__(self, config: TaskConfig) -> None:
         self.config = config

@@ -8,7 +8,7 @@ import numpy as np
 from backend.simulation import Layout, SimState
 
 # qpos: j0, j1, object (x y z qw qx qy qz); qvel: j0, j1, object (vx vy vz wx wy wz)
-# sensordata: dist/root, dist/a0_s0, dist/a1_s0, touch/a0_s0 (4), touch/a1_s0 (4), self/a0_s0/a1_s0 (4)
+# sensordata: tip/a0_s0 (3), tip/a1_s0 (3), touch/a0_s0 (4), touch/a1_s0 (4), self/a0_s0/a1_s0 (4)
 LAYOUT = Layout(
     nq=9,
     nv=8,
@@ -25,13 +25,13 @@ LAYOUT = Layout(
     root_pos_m=np.array([0.0, 0.0, 0.2]),
     root_bottom_z_m=0.15,
     root_top_z_m=0.25,
+    object_radius_m=0.03,
     sensors={
-        "dist/root": (0, 1),
-        "dist/a0_s0": (1, 1),
-        "dist/a1_s0": (2, 1),
-        "touch/a0_s0": (3, 4),
-        "touch/a1_s0": (7, 4),
-        "self/a0_s0/a1_s0": (11, 4),
+        "tip/a0_s0": (0, 3),
+        "tip/a1_s0": (3, 3),
+        "touch/a0_s0": (6, 4),
+        "touch/a1_s0": (10, 4),
+        "self/a0_s0/a1_s0": (14, 4),
     },
 )
 
@@ -43,7 +43,7 @@ def state(
     linvel=(0.0, 0.0, 0.0),
     angvel_body=(0.0, 0.0, 0.0),
     q=(0.0, 0.0),
-    dist=(0.1, 0.1, 0.1),
+    tip=((0.1, 0.0, 0.0), (0.0, 0.1, 0.0)),
     touch=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
     self_force=(0.0, 0.0, 0.0),
 ) -> SimState:
@@ -51,10 +51,8 @@ def state(
     qpos = np.array([[*q, *pos, *quat]], dtype=float)
     qvel = np.array([[0.0, 0.0, *linvel, *angvel_body]])
     found = [1.0 if np.any(t) else 0.0 for t in touch]
-    sd = np.array(
-        [[*dist, found[0], *touch[0], found[1], *touch[1], float(np.any(self_force)), *self_force]],
-        dtype=float,
-    )
+    contacts = [found[0], *touch[0], found[1], *touch[1], float(np.any(self_force)), *self_force]
+    sd = np.array([[*tip[0], *tip[1], *contacts]], dtype=float)
     return SimState(qpos, qvel, sd)
 
 

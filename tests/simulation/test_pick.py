@@ -28,7 +28,7 @@ def test_reward_terms_hand_worked():
         pos=(0.05, 0.0, 0.056),
         linvel=(0.0, 0.0, 0.02),
         angvel_body=(0.0, 0.0, 0.1),
-        dist=(0.1, 0.0, 0.0),
+        tip=((0.03, 0.0, 0.0), (0.0, -0.03, 0.0)),  # both tips on the object's 3 cm sphere
         touch=((0.0, 0.0, 0.5), (0.0, 2.0, 0.0)),
         self_force=(0.0, 0.0, 3.0),
     )
@@ -36,7 +36,7 @@ def test_reward_terms_hand_worked():
     total, terms = task.reward(LAYOUT, s, ts, action, np.zeros((1, 2)))
     d_star = np.linalg.norm([0.05, 0.0, 0.056 - 0.115])
     expect = {
-        "approach": 0.4 * 1.0,  # not touched yet in the task state: exp(0) for both tips
+        "approach": 0.4 * 1.0,  # not touched yet in the task state: exp(-0 / 0.02) for both tips
         "contact": 0.8 * (0.5 + 1.0) / 2,
         "multiple_contacts": 0.8,
         "lift": 8.0 * 0.5,
@@ -65,10 +65,20 @@ def test_stable_grasp_and_held_time():
     assert task.fitness_from_integral(np.array([12.5]), 60.0)[0] == 12.5  # seconds, not a rate
 
 
+def test_approach_before_contact_decays_with_tip_distance():
+    task = load("pick")
+    ts = _start(task)
+    s = state(pos=TABLE_REST, tip=((0.05, 0.0, 0.0), (0.0, 0.0, 0.07)))  # 2 cm and 4 cm away
+    _, terms = task.reward(LAYOUT, s, ts, np.zeros((1, 2)), np.zeros((1, 2)))
+    assert terms["approach"][0] == pytest.approx(0.4 * (np.exp(-1.0) + np.exp(-2.0)) / 2)
+
+
 def test_approach_stops_after_first_contact():
     task = load("pick")
     ts = _start(task)
-    touching = state(pos=TABLE_REST, dist=(0.1, 0.0, 0.02), touch=((0.0, 0.0, 0.1), (0.0, 0.0, 0.0)))
+    touching = state(
+        pos=TABLE_REST, tip=((0.03, 0.0, 0.0), (0.05, 0.0, 0.0)), touch=((0.0, 0.0, 0.1), (0.0,) * 3)
+    )
     ts1 = task.advance(LAYOUT, touching, ts, np.array([0.1]))
     assert ts1["touched"][0]
     _, terms = task.reward(LAYOUT, touching, ts1, np.zeros((1, 2)), np.zeros((1, 2)))
