@@ -134,8 +134,16 @@ class Studio:
         )
         self.server.gui.configure_theme(control_width="large", show_share_button=False, show_logo=False)
         self.server.scene.set_up_direction("+z")
+        # No shadows: in a software-rendered page (no GPU) a shadow map costs a second render
+        # pass of every body on every frame; the studio's bodies read well without them.
+        self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.add_grid(
-            "/floor", width=0.64, height=0.64, cell_size=0.04, position=(0.0, 0.0, -0.32)
+            "/floor",
+            width=0.64,
+            height=0.64,
+            cell_size=0.04,
+            position=(0.0, 0.0, -0.32),
+            shadow_opacity=0.0,
         )
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)

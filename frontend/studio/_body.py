@@ -108,6 +108,8 @@ class BodyView:
                 color=colour,
                 opacity=None if alpha >= 1.0 else alpha,
                 side="front" if alpha >= 1.0 else "double",
+                cast_shadow=False,
+                receive_shadow=False,
             )
             self._drawn[p.name] = drawn
             self.sent_parts += 1
