@@ -1,10 +1,11 @@
-"""A task in ``num_envs`` copies on ``mujoco.batch.Batch``, and its rsl-rl ``VecEnv`` adapter.
+"""A task in ``num_envs`` copies on ``mujoco.batch.Batch`` (the rsl-rl adapter is in ``_ppo``).
 
 One control step (30 Hz): the task writes the action's joint position targets (and any
 external force) into the batch's bound arrays, the batch advances every simulation by
 ``decimation`` physics substeps on all cores, and the task reads observations, reward
 terms and terminations from the same bound arrays — vectorised numpy over ``(num_envs, …)``,
 no Python loop over environments. Environments that end are reset individually.
+:class:`SetupTask` adapts SIM's task functions and a prepared ``Setup`` to :class:`BatchTask`.
 
 The physics backend is ``mujoco.batch.Batch`` on the CPU. The interface admits a GPU
 backend (MuJoCo Warp) through :func:`resolve_backend`; this build has no Warp
@@ -400,7 +401,9 @@ __all__ = [
     "BackendUnavailableError",
     "BatchTask",
     "EnvStep",
+    "SetupTask",
     "TaskVecEnv",
+    "cuda_available",
     "decimation_of",
     "env_info",
     "resolve_backend",
