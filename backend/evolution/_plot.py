@@ -45,13 +45,19 @@ def _frame(series: list[Series]) -> tuple[float, float, float, float]:
     return x0, x1, y0 - pad, y1 + pad
 
 
-def _ticks(lo: float, hi: float, n: int = 5) -> np.ndarray:
+def _ticks(lo: float, hi: float, n: int = 5, *, integer: bool = False) -> np.ndarray:
     step = 10 ** np.floor(np.log10((hi - lo) / n))
+    if integer:
+        step = max(step, 1.0)
     for m in (1, 2, 5, 10):
         if (hi - lo) / (m * step) <= n:
             step *= m
             break
     return np.arange(np.ceil(lo / step) * step, hi + step * 1e-9, step)
+
+
+def _integer_x(series: list[Series]) -> bool:
+    return all(np.allclose(s.x, np.round(s.x)) for s in series)
 
 
 def _mapper(frame):
@@ -80,7 +86,7 @@ def curve_svg(series: list[Series], *, title: str, xlabel: str, ylabel: str) -> 
         y = py(t)
         out.append(f'<line x1="{_L}" x2="{_W - _R}" y1="{y:.1f}" y2="{y:.1f}" stroke="#ddd"/>')
         out.append(f'<text x="{_L - 6}" y="{y + 4:.1f}" text-anchor="end">{t:g}</text>')
-    for t in _ticks(frame[0], frame[1]):
+    for t in _ticks(frame[0], frame[1], integer=_integer_x(series)):
         x = px(t)
         out.append(f'<text x="{x:.1f}" y="{_H - _B + 16}" text-anchor="middle">{t:g}</text>')
     out.append(
@@ -126,7 +132,7 @@ def curve_png(series: list[Series], path: str | Path, *, title: str, xlabel: str
         y = float(py(t))
         d.line([(_L, y), (_W - _R, y)], fill="#dddddd")
         d.text((_L - 6, y), f"{t:g}", fill="black", anchor="rm")
-    for t in _ticks(frame[0], frame[1]):
+    for t in _ticks(frame[0], frame[1], integer=_integer_x(series)):
         d.text((float(px(t)), _H - _B + 12), f"{t:g}", fill="black", anchor="mm")
     d.text(((_L + _W - _R) / 2, _H - 14), xlabel, fill="black", anchor="mm")
     d.text((6, _T - 14), ylabel, fill="black", anchor="lm")
