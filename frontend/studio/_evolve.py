@@ -116,7 +116,9 @@ def stages_figure(stats: list):
     for stage in ("ok", "drop", "pose", "motor_fit", "compile", "error"):
         ys = [float(g.stages.get(stage, 0.0)) for g in stats]
         if any(ys):
-            fig.add_trace(go.Bar(x=x, y=ys, name=STAGE_WORDS[stage], marker_color=STAGE_COLOURS[stage]))
+            fig.add_trace(
+                go.Bar(x=x, y=ys, name=STAGE_WORDS[stage], marker_color=STAGE_COLOURS[stage], showlegend=True)
+            )
     fig.update_layout(
         barmode="stack",
         margin={"l": 40, "r": 8, "t": 8, "b": 30},
@@ -129,12 +131,14 @@ def stages_figure(stats: list):
     return fig
 
 
-def best_barcodes_image(genomes: list[np.ndarray], *, cell_px: int = 6, row_gap_px: int = 3) -> np.ndarray:
+def best_barcodes_image(
+    genomes: list[np.ndarray], *, cell_w_px: int = 10, cell_h_px: int = 5, row_gap_px: int = 3
+) -> np.ndarray:
     """(H, W, 3) uint8: one small double barcode per generation's best genome, first
     generation on top, so a class sees the genome settle as the run converges."""
     if not genomes:
-        return np.full((2 * cell_px + 3, 32 * cell_px + 33, 3), 255, dtype=np.uint8)
-    rows = [barcode_image(z, cell_w_px=cell_px, cell_h_px=cell_px) for z in genomes]
+        return np.full((2 * cell_h_px + 3, 32 * cell_w_px + 33, 3), 255, dtype=np.uint8)
+    rows = [barcode_image(z, cell_w_px=cell_w_px, cell_h_px=cell_h_px) for z in genomes]
     gap = np.full((row_gap_px, rows[0].shape[1], 3), 255, dtype=np.uint8)
     out = []
     for r in rows:

@@ -57,12 +57,12 @@ def test_curve_and_stage_figures_carry_every_generation():
 def test_best_barcodes_stack_one_barcode_per_generation():
     rng = np.random.default_rng(0)
     zs = [rng.standard_normal(32) for _ in range(3)]
-    img = best_barcodes_image(zs, cell_px=4, row_gap_px=2)
-    one = barcode_image(zs[0], cell_w_px=4, cell_h_px=4)
+    img = best_barcodes_image(zs, cell_w_px=4, cell_h_px=3, row_gap_px=2)
+    one = barcode_image(zs[0], cell_w_px=4, cell_h_px=3)
     assert img.shape == (3 * one.shape[0] + 2 * 2, one.shape[1], 3)
     np.testing.assert_array_equal(img[: one.shape[0]], one)
-    np.testing.assert_array_equal(img[-one.shape[0] :], barcode_image(zs[2], cell_w_px=4, cell_h_px=4))
-    assert best_barcodes_image([]).shape[1] == 32 * 6 + 33  # an empty picture, not an error
+    np.testing.assert_array_equal(img[-one.shape[0] :], barcode_image(zs[2], cell_w_px=4, cell_h_px=3))
+    assert best_barcodes_image([]).shape[1] == 32 * 10 + 33  # an empty picture, not an error
 
 
 def test_evaluations_csv_has_a_row_per_evaluation_and_the_genome():
