@@ -97,17 +97,17 @@ def evaluate_fitness(
     if tier == "screen":
         from backend.simulation._screen import screen
 
-        res = screen(setup, seed=seed, progress=progress)
+        sres = screen(setup, seed=seed, progress=progress)
         return FitnessResult(
-            fitness=res.fitness,
+            fitness=sres.fitness,
             stage="done",
             stage_score=1.0,
             tier=tier,
             task=task,
             seed=seed,
-            terms=res.terms,
+            terms=sres.terms,
             seconds=time.perf_counter() - t0,
-            details={**base, **res.details},
+            details={**base, **sres.details},
         )
     try:
         from backend.simulation._policy_train import train_policy

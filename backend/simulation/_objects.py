@@ -66,7 +66,8 @@ class ObjectSpec:
 
 
 def _o(name: str, kind: str, size_cm: tuple[float, float, float], mass_g: float) -> ObjectSpec:
-    return ObjectSpec(name, kind, tuple(float(s) / 100.0 for s in size_cm), mass_g / 1000.0)
+    x, y, z = (float(s) / 100.0 for s in size_cm)
+    return ObjectSpec(name, kind, (x, y, z), mass_g / 1000.0)
 
 
 TRAINING_OBJECTS: tuple[ObjectSpec, ...] = (

@@ -72,8 +72,8 @@ class Rotate(Task):
         tilt = np.deg2rad(10.0)
         return [
             Mount("up", (1.0, 0.0, 0.0, 0.0)),
-            Mount("up_tilt_x", tuple(axis_angle_quat([1, 0, 0], tilt))),
-            Mount("up_tilt_y", tuple(axis_angle_quat([0, 1, 0], tilt))),
+            Mount("up_tilt_x", tuple(axis_angle_quat(np.array([1.0, 0.0, 0.0]), tilt))),
+            Mount("up_tilt_y", tuple(axis_angle_quat(np.array([0.0, 1.0, 0.0]), tilt))),
         ]
 
     def init_state(self, lay: Layout, state: SimState, q0: np.ndarray, rng: np.random.Generator) -> TaskState:

@@ -53,6 +53,8 @@ class ScreenResult:
     """Per-term weighted reward means over the executed control steps."""
     seconds: float
     details: dict
+    trajectory: np.ndarray | None = None
+    """(n_control_steps + 1, nstate) executed states from the start (``record=True``), else None."""
 
 
 def _knot_ctrl(knots: np.ndarray, n_steps: int, horizon_steps: int) -> np.ndarray:
@@ -71,9 +73,11 @@ def screen(
     config: ScreenConfig | None = None,
     window_s: float | None = None,
     progress: Callable[[str, float], None] | None = None,
+    record: bool = False,
 ) -> ScreenResult:
     """Run the screen controller on the setup's first object model (module docstring);
-    ``progress("screen", fraction)`` after each re-plan."""
+    ``progress("screen", fraction)`` after each re-plan; ``record`` keeps the executed
+    full-physics state at every control step (``ScreenResult.trajectory``)."""
     import mujoco
     import mujoco.rollout
 
@@ -101,6 +105,7 @@ def screen(
     ended_at = None
     rollout_s = 0.0
     k = 0
+    frames = [state[0].copy()] if record else []
     while k < n_ctrl:
         # --- plan
         knots = nominal[None] + cfg.sigma_rad * rng.normal(size=(cfg.n_samples, cfg.n_knots, lay.nu))
@@ -163,6 +168,8 @@ def screen(
                 ended_at = (k + j + 1) * task.control_dt_s  # recorded, not reset: fitness runs on
             ts = task.advance(lay, sj, ts, np.full(1, (k + j + 1) * task.control_dt_s))
         state = str_[:, -1].copy()
+        if record:
+            frames += [str_[0, (j + 1) * sub - 1].copy() for j in range(n_do)]
         # shift the nominal plan by the executed steps
         shifted = _knot_ctrl(knots[best : best + 1], h_steps + n_do, h_steps)[0, n_do:]
         nominal = shifted[np.linspace(0, h_steps - 1, cfg.n_knots).round().astype(int)]
@@ -183,4 +190,5 @@ def screen(
             "rollout_seconds": rollout_s,
             "config": cfg.__dict__,
         },
+        trajectory=np.array(frames) if record else None,
     )

@@ -235,9 +235,9 @@ def _named(reason) -> tuple[str, ...]:
 
 
 def _build_or_reject(design: Design, cfg: PoseSearchConfig, t0: float):
-    from backend.compiler import compile_design
+    from backend.compiler import FIT_RESOLUTION, compile_design
 
-    compiled = compile_design(design, resolution=64)
+    compiled = compile_design(design, resolution=FIT_RESOLUTION)  # the fabrication stage's compile
     if not compiled.valid:
         msg = "; ".join(f"{r.code}: {r.message}" for r in compiled.reasons[:2])
         return None, Rejection(REJECTION_FITNESS["compile"], "compile", 0.0, msg, time.perf_counter() - t0)
@@ -439,7 +439,7 @@ def _settle_objects(design, task, kit, mount, q0, xy, cfg, t0, details) -> Setup
         states.append(s)
         kept.append(name)
         lay0 = lay0 or lay
-    if not models:
+    if lay0 is None:
         return Rejection(
             REJECTION_FITNESS["drop"],
             "drop",
