@@ -134,7 +134,7 @@ def buildable_share(n: int, seed: int, before: str, n_build: int) -> list:
     built: dict[int, Kit] = {}
     for i in tqdm(order, desc="preview builds", leave=False):
         built[i] = build_kit(designs[i], config=PRESETS["preview"])
-    old = _old_verdicts(designs, before, n_build)
+    old = _old_verdicts(designs, before, n_build) if before != "none" else None
     print(f"\n## Buildable share, {len(designs)} sampled valid designs (seed {seed}), before = {before}\n")
     print(
         "Fit check: this tree's (15 placements per joint, stopping at the first joint that fails) in "
@@ -479,7 +479,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--n-share", type=int, default=300, help="valid designs for the before/after share")
     ap.add_argument("--n-build", type=int, default=30, help="fit-passing designs built per side (preview)")
-    ap.add_argument("--before", default=BEFORE, help="commit whose kit stage is 'before'")
+    ap.add_argument("--before", default=BEFORE, help="commit whose kit stage is 'before' ('none': skip)")
     ap.add_argument("--n-reject", type=int, default=0, help="valid designs for the rejection table (0: skip)")
     ap.add_argument(
         "--n-timing", type=int, default=0, help="fit-passing designs timed, print preset (0: skip)"

@@ -21,8 +21,8 @@ Checks (each failure is a :class:`~backend.compiler.Reason` naming the joint or 
   root, then each appendage proximal first; the H101's own screws on the bench, against
   the child only). The parts the path is carved out of do not count.
 - ``insert_without_wall``: less than the full 1 mm wall of printed material around an
-  insert's side and floor (its wall box minus the hole, minus the part, above
-  ``WALL_TOL_SHARE`` of that shell).
+  insert's side and floor (its wall cylinder, Ø 5 + 2 mm, minus the hole, minus the part,
+  above ``WALL_TOL_SHARE`` of that shell).
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ from backend.fabrication._hardware import (
     COLLISION_TOL_M3,
     INSERT_HOLE_D_M,
     INSERT_HOLE_DEPTH_M,
+    INSERT_OD_M,
+    INSERT_WALL_M,
     Box,
 )
 from backend.fabrication._mount import JointMount
@@ -266,7 +268,10 @@ def insert_walls(carved: dict[str, object], mounts: list[JointMount]) -> tuple[l
             hole = cylinder(
                 s.mouth_m - s.direction * back, s.direction, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M
             )
-            shell = s.insert_wall.to_manifold() - hole
+            # The wall cylinder: from 0.5 mm past the plate (its cavity clearance) to the floor.
+            start = s.mouth_m + s.direction * 0.5e-3
+            length = INSERT_HOLE_DEPTH_M + INSERT_WALL_M - 0.5e-3
+            shell = cylinder(start, s.direction, length, INSERT_OD_M + 2 * INSERT_WALL_M) - hole
             missing = float((shell - carved[part]).volume())
             if missing > WALL_TOL_SHARE * shell.volume():
                 out.append(

@@ -344,11 +344,24 @@ class Screw:
     insert: Box | None = None
     """The heat-set insert the screw goes into (None: it taps into the horn)."""
     insert_wall: Box | None = None
-    """The insert grown by :data:`INSERT_WALL_M` at its side and floor: all printed material."""
+    """The box around the insert grown by :data:`INSERT_WALL_M` at its side and floor (the
+    wall itself is the cylinder in it: :meth:`wall_points`, ``_assembly.insert_walls``)."""
     mouth_m: np.ndarray | None = None
     """(3,) world point where the insert hole opens (on the plate face)."""
     direction: np.ndarray | None = None
     """(3,) unit world direction from the head into the material."""
+
+    def wall_points(self, pitch_m: float) -> np.ndarray:
+        """(N, 3) world points filling the insert's wall *cylinder* (Ø OD + 2 walls, from
+        0.5 mm past the plate to the wall's floor): the material the insert needs. Empty for
+        a screw without an insert."""
+        if self.insert_wall is None or self.mouth_m is None or self.direction is None:
+            return np.zeros((0, 3))
+        pts = self.insert_wall.sample_points(pitch_m)
+        d = pts - self.mouth_m
+        along = d @ self.direction
+        lateral = np.linalg.norm(d - along[:, None] * self.direction, axis=1)
+        return pts[lateral <= INSERT_OD_M / 2 + INSERT_WALL_M]
 
 
 def _screw(

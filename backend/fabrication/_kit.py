@@ -362,10 +362,14 @@ def build_kit(
         fixed[m.parent] += m.parent_hardware()
         fixed[m.child] += m.child_hardware()
     walls: dict[str, list[Box]] = {name: [] for name in fields}
+    wall_pts: dict[str, list[np.ndarray]] = {name: [np.zeros((0, 3))] for name in fields}
     for m in mounts:
         for sc in m.screws():
             if sc.insert_wall is not None:
                 walls[m.parent if sc.side == "parent" else m.child].append(sc.insert_wall)
+                wall_pts[m.parent if sc.side == "parent" else m.child].append(
+                    sc.wall_points(cfg.sweep.hold_pitch_m)
+                )
     sweeps: dict[str, JointSweep] = {}
     for i, m in enumerate(mounts):
         _report(progress, "sweep", i / len(mounts))
@@ -375,8 +379,8 @@ def build_kit(
             m,
             static_hardware=fixed[m.parent],
             moving_hardware=fixed[m.child],
-            protect_parent=walls[m.parent],
-            protect_child=walls[m.child],
+            protect_parent=np.concatenate(wall_pts[m.parent]),
+            protect_child=np.concatenate(wall_pts[m.child]),
             config=cfg.sweep,
         )
     for pf in fields.values():

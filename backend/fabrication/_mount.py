@@ -254,13 +254,13 @@ def _inside(part: Part, cuts: list[KnuckleCut], pts: np.ndarray) -> np.ndarray:
 
 
 def _wall_shares(part: Part, cuts: list[KnuckleCut], screws: list[Screw], pitch_m: float) -> dict[str, float]:
-    """Screw name → share of its insert wall inside the split ``part``."""
-    walls = [(s.name, s.insert_wall) for s in screws if s.insert_wall is not None]
-    pts = [b.sample_points(pitch_m) for _, b in walls]
+    """Screw name → share of its insert's wall cylinder inside the split ``part``."""
+    held = [s for s in screws if s.insert_wall is not None]
+    pts = [s.wall_points(pitch_m) for s in held]
     inside = _inside(part, cuts, np.concatenate(pts))
     out, k = {}, 0
-    for (name, _), p in zip(walls, pts, strict=True):
-        out[name] = float(np.mean(inside[k : k + len(p)]))
+    for s, p in zip(held, pts, strict=True):
+        out[s.name] = float(np.mean(inside[k : k + len(p)]))
         k += len(p)
     return out
 

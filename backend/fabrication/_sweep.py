@@ -168,8 +168,8 @@ def sweep_joint(
     *,
     static_hardware: list[Box] | None = None,
     moving_hardware: list[Box] | None = None,
-    protect_parent: list[Box] | None = None,
-    protect_child: list[Box] | None = None,
+    protect_parent: np.ndarray | None = None,
+    protect_child: np.ndarray | None = None,
     config: SweepConfig | None = None,
 ) -> JointSweep:
     """Sweep one joint (fields edited in place); see the module docstring.
@@ -177,8 +177,8 @@ def sweep_joint(
     ``static_hardware``: every hardware box fixed to the parent (default: this joint's
     parent side); ``moving_hardware``: every box that turns with the child (default: this
     joint's child side), e.g. the next joint's servo in the child. ``protect_parent`` /
-    ``protect_child``: the insert walls in each part (default: this joint's), which no step
-    may eat into."""
+    ``protect_child``: (N, 3) points of the insert walls in each part (default: this joint's
+    inserts), which no step may eat into."""
     cfg = config or SweepConfig()
     p0, axis = mount.joint_m, mount.axis
     static = [b.grown(cfg.clearance_m) for b in (static_hardware or mount.parent_hardware())]
@@ -214,10 +214,21 @@ def sweep_joint(
     # What holds the hardware: the servo's pocket in the parent, and every insert wall in
     # either part (all joints' inserts: a swept child may not eat a neighbour's either).
     servo_pts = servo_pocket(mount.T_world_servo).sample_points(cfg.hold_pitch_m)
-    pw = protect_parent if protect_parent is not None else [mount.frame()[1]]
-    cw = protect_child if protect_child is not None else [mount.h101_inserts()]
-    frame_pts = np.concatenate([b.sample_points(cfg.hold_pitch_m) for b in pw]) if pw else np.zeros((0, 3))
-    hinge_pts = np.concatenate([b.sample_points(cfg.hold_pitch_m) for b in cw]) if cw else np.zeros((0, 3))
+    own = mount.screws()
+    frame_pts = (
+        protect_parent
+        if protect_parent is not None
+        else np.concatenate(
+            [np.zeros((0, 3))] + [s.wall_points(cfg.hold_pitch_m) for s in own if s.side == "parent"]
+        )
+    )
+    hinge_pts = (
+        protect_child
+        if protect_child is not None
+        else np.concatenate(
+            [np.zeros((0, 3))] + [s.wall_points(cfg.hold_pitch_m) for s in own if s.side == "child"]
+        )
+    )
 
     def shares() -> np.ndarray:
         return np.array(
