@@ -19,6 +19,7 @@ import argparse
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,7 @@ from backend.evolution._config import genome_path
 from backend.evolution._plot import Series, curve_png, curve_svg
 from backend.evolution._store import Evaluation, EvaluationStore
 from backend.evolution._worker import evaluate_item
-from backend.jobs import ProcessExecutor
+from backend.jobs import Executor, ProcessExecutor
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
@@ -89,7 +90,10 @@ def throughput(n: int) -> list[tuple[str, float]]:
     designs = list(sample_designs(n, seed=123))
     items = [{"objective": "reach/screen", "params": {}, "design": d.to_json(), "seed": 0} for d in designs]
     rows = []
-    execs = [("1 process", lambda: ProcessExecutor(1)), ("2 processes", lambda: ProcessExecutor(2))]
+    execs: list[tuple[str, Callable[[], Executor]]] = [
+        ("1 process", lambda: ProcessExecutor(1)),
+        ("2 processes", lambda: ProcessExecutor(2)),
+    ]
     try:
         import ray  # noqa: F401
 
@@ -157,7 +161,7 @@ def main() -> None:
         )
         t0 = time.perf_counter()
         res, ok, skipped = curves(
-            args.objective, args.generations, args.population, seeds, args.processes, work
+            args.objective, args.generations, args.population, seeds, args.processes, work, args.methods
         )
         wall = time.perf_counter() - t0
         print("\n| method | final best so far, mean | min | max | share of evaluations ok |")

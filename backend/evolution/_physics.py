@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, cast
 
 from backend.design import Design
 from backend.evolution._fitness import STAGE_VALUES, Outcome
@@ -36,7 +36,7 @@ def _json_safe(value: Any) -> Any:
 def _evaluate(task: str, design: Design, tier: str, seed: int, params: Mapping[str, Any]) -> Outcome:
     from backend.simulation import evaluate_fitness
 
-    r = evaluate_fitness(design, task=task, tier=tier, seed=seed)
+    r = evaluate_fitness(design, task=task, tier=cast(Any, tier), seed=seed)  # checked by the registry
     details = {
         "terms": _json_safe(r.terms),
         "sim_seconds": float(r.seconds),

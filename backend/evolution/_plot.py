@@ -105,8 +105,8 @@ def curve_svg(series: list[Series], *, title: str, xlabel: str, ylabel: str) -> 
             )
             poly = " ".join(f"{a:.1f},{b:.1f}" for a, b in pts)
             out.append(f'<polygon points="{poly}" fill="{c}" fill-opacity="0.15"/>')
-        pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px(s.x), py(s.y), strict=True))
-        out.append(f'<polyline points="{pts}" fill="none" stroke="{c}" stroke-width="2"/>')
+        line = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px(s.x), py(s.y), strict=True))
+        out.append(f'<polyline points="{line}" fill="none" stroke="{c}" stroke-width="2"/>')
         ly = _T + 14 + 18 * k
         x_key = _W - _R + 12
         out.append(

@@ -82,7 +82,7 @@ class RunState:
     searcher: bytes
     """The pickled searcher: as it was *before* asking ``pending`` when that is set (see
     :meth:`EvolutionRun.run` for why), else after the last tell."""
-    rng: tuple
+    rng: Any
     """numpy's global RNG state (``np.random.get_state()``) that goes with ``searcher``."""
     pending: np.ndarray | None = None
     """(P, D) vectors asked for ``generation`` but not yet told (re-asked on resume and
@@ -279,7 +279,8 @@ class EvolutionRun:
             return designs, list(Z), [None] * n
         except ValueError:
             pass
-        designs, errors = [], []
+        designs = []
+        errors: list[str | None] = []
         for z in Z:  # one bad row should not take the others down
             try:
                 designs.append(self.model.decode(z[None])[0])
@@ -361,7 +362,7 @@ class EvolutionRun:
         """Store an evaluation for every vector of generation ``g``; False if stopped first."""
         cfg = self.config
         designs, genomes, errors = self._designs(searcher, X)
-        hashes = [None if d is None else design_hash(d.to_json()) for d in designs]
+        hashes = ["" if d is None else design_hash(d.to_json()) for d in designs]  # "": undecodable
         done = self.store.generation(g)
         first: dict[str, int] = {}  # design hash -> the index that evaluates it
         for i in range(len(X)):
@@ -377,10 +378,12 @@ class EvolutionRun:
             progress(g, len(done), len(X))
 
         def item(i: int) -> dict[str, Any]:
+            d = designs[i]
+            assert d is not None  # undecodable rows were stored above
             return {
                 "objective": obj.key,
                 "params": cfg.objective_params,
-                "design": designs[i].to_json(),
+                "design": d.to_json(),
                 "seed": cfg.seed,
             }
 

@@ -80,10 +80,8 @@ COLUMNS: tuple[str, ...] = (
 )
 
 
-def design_hash(design_json: str | None) -> str | None:
+def design_hash(design_json: str) -> str:
     """sha256 of a design's canonical JSON (keys sorted, no ``meta``): the cache key."""
-    if design_json is None:
-        return None
     d = json.loads(design_json)
     d.pop("meta", None)
     return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
