@@ -197,6 +197,37 @@ def joint_rates(n: int, seed: int, before: str) -> None:
     )
 
 
+def fat_sampled(n: int, seed: int, n_build: int) -> list:
+    """Sampled designs with every segment set to the design space's largest (6 × 4 × 4 cm):
+    topology, hinges, spokes and hub as sampled. Fit-checked, the first ``n_build`` passing
+    (fewest joints first) built at the preview preset. Returns (name, kit) rows."""
+    from tqdm import tqdm
+
+    def fat(d):
+        arms = tuple(
+            tuple(dataclasses.replace(sg, length_m=0.06, width_m=0.04, depth_m=0.04) for sg in arm)
+            for arm in d.appendages
+        )
+        return dataclasses.replace(d, appendages=arms)
+
+    cands = []
+    for d in tqdm(list(sample_designs(n, seed=seed, accept=_valid)), desc="fat designs", leave=False):
+        f = fat(d)
+        cd = compile_design(f, resolution=64)
+        if cd.valid and all(m.fits for m in plan_mounts(cd, stop_at_failure=True)):
+            cands.append(f)
+    print(
+        f"\n{len(cands)} of {n} sampled valid designs, made fat (6 × 4 × 4 cm segments), "
+        "stay valid and pass the fit check"
+    )
+    cands.sort(key=lambda d: d.n_joints)
+    rows = [
+        (f"fat {i} ({d.topology})", build_kit(d, config=PRESETS["preview"]))
+        for i, d in enumerate(cands[:n_build])
+    ]
+    return rows
+
+
 def print_checks(kits: list, title: str) -> None:
     """Per kit: joints, parts, checks, limits range, PLA and support grams, price."""
     print(f"\n## {title}\n")
@@ -488,6 +519,8 @@ def main() -> None:
     ap.add_argument(
         "--joint-rates", type=int, default=0, help="designs for the per-joint fit shares (0: skip)"
     )
+    ap.add_argument("--n-fat", type=int, default=0, help="sampled designs made fat (0: skip)")
+    ap.add_argument("--fat-build", type=int, default=10, help="fat designs built (preview)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--pitch-study", action="store_true", help="also run the pitch study (slow)")
     ap.add_argument("--pitch-designs", type=int, default=3)
@@ -503,6 +536,14 @@ def main() -> None:
         built = buildable_share(args.n_share, args.seed, args.before, args.n_build)
         print_checks(
             [(f"sampled {i}", k) for i, k in enumerate(built)], "Sampled designs that build (preview)"
+        )
+    if args.n_fat:
+        print_checks(
+            fat_sampled(args.n_fat, args.seed, args.fat_build), "Sampled designs made fat, preview preset"
+        )
+    if args.n_fat:
+        print_checks(
+            fat_sampled(args.n_fat, args.seed, args.fat_build), "Sampled designs made fat, preview preset"
         )
     if args.joint_rates:
         joint_rates(args.joint_rates, args.seed, args.before)
