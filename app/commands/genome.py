@@ -283,7 +283,7 @@ def _decode(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from backend.genome._decoded import DecodedEvalConfig, evaluate_decoded, format_decoded_table
-    from backend.genome._eval import METRIC_KEYS, evaluate, format_table
+    from backend.genome._eval import evaluate, format_table
 
     # With the full protocol the decoded-body measures run on the first test designs.
     n_dec = args.n_decoded if args.decoded_only else min(args.n_decoded, args.n_test)
@@ -324,11 +324,12 @@ def _eval(args: argparse.Namespace) -> int:
         )
     except (ValueError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
-    metrics = {k: res["metrics"][k] for k in METRIC_KEYS}
+    out = res.to_dict()
+    metrics, details = out["metrics"], out["details"]
     if args.json is not None:
         write_json(args.json, metrics)
-        write_json(args.json.with_name(args.json.stem + ".details.json"), res["details"])
-    print(format_table(metrics, res["details"]))
-    print("\nOn decoded bodies (issue 13's targets):\n" + format_decoded_table(res["details"]["decoded"]))
+        write_json(args.json.with_name(args.json.stem + ".details.json"), details)
+    print(format_table(metrics, details))
+    print("\nOn decoded bodies (issue 13's targets):\n" + format_decoded_table(details["decoded"]))
     print(json.dumps(metrics))
     return 0

@@ -30,7 +30,11 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -193,6 +197,27 @@ def _split_by_original_validity(designs: list[Design], rows: dict[str, np.ndarra
     return out
 
 
+@dataclass(frozen=True)
+class GenomeEval:
+    """The result of :func:`evaluate`."""
+
+    metrics: Mapping[str, float]
+    """The nine paper metrics, :data:`METRIC_KEYS` in order (``morpho genome eval --json``)."""
+    details: Mapping[str, Any]
+    """Everything beside them: reconstruction splits, best-of, topology head, the measures on
+    decoded bodies (``decoded``), set sizes, timings (``OUT.details.json``)."""
+
+    def __post_init__(self) -> None:
+        if tuple(self.metrics) != METRIC_KEYS:
+            raise ValueError(f"metrics must have the keys {METRIC_KEYS}, got {tuple(self.metrics)}")
+        object.__setattr__(self, "metrics", MappingProxyType(dict(self.metrics)))
+        object.__setattr__(self, "details", MappingProxyType(dict(self.details)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"metrics": {...}, "details": {...}}`` as plain JSON-ready dicts."""
+        return {"metrics": dict(self.metrics), "details": dict(self.details)}
+
+
 def evaluate(
     model: GenomeModel,
     *,
@@ -206,8 +231,8 @@ def evaluate(
     decoded: DecodedEvalConfig | None = None,
     seed: int = 0,
     log=None,
-) -> dict:
-    """All metrics of the module docstring: ``{"metrics": {key: value}, "details": {...}}``.
+) -> GenomeEval:
+    """All metrics of the module docstring, as a :class:`GenomeEval` (metrics and details).
 
     ``details`` adds the share of reconstructions with the original's topology (grammar
     masking only) and the share that are valid *and* keep the topology with geometric
@@ -362,7 +387,7 @@ def evaluate(
         "timings_s": timings,
         "model": model.source,
     }
-    return {"metrics": metrics, "details": details}
+    return GenomeEval(metrics=metrics, details=details)
 
 
 def format_table(metrics: dict, details: dict | None = None) -> str:
