@@ -39,6 +39,8 @@ _SETUP_JS = r"""
 (() => {
   const LABEL = %(label)s;
   const w = window;
+  // The query as the page had it before this studio wrote any state into it.
+  const query = location.search;
   w.__morphoSeen = (w.__morphoSeen || 0) + 1;  // >1: this page met a studio before
   if (!w.__morphoKeyGuard) {
     w.__morphoKeyGuard = true;
@@ -71,7 +73,7 @@ _SETUP_JS = r"""
     let row = label;
     while (row.parentElement && !row.contains(input)) row = row.parentElement;
     row.style.display = "none";
-    w.__morphoAnswer({ query: location.search, reconnected: w.__morphoSeen > 1, n: Date.now() });
+    w.__morphoAnswer({ query, reconnected: w.__morphoSeen > 1, n: Date.now() });
   };
   hello();
 })();

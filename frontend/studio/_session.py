@@ -51,6 +51,10 @@ MIN_FRAME_RADIUS_M = 0.04
 """Smallest radius framed (a tiny body is not zoomed in on past this)."""
 GRAPH_BODY_OPACITY = 0.3
 """Part opacity while the kinematic graph is shown (the graph inside stays legible)."""
+PINNED_NODE = "/pinned"
+"""Scene node of the pinned body (moved beside the body on show)."""
+COMPARE_GAP_M = 0.05
+"""Gap between the pinned body and the body on show."""
 _UNSET = object()
 
 
@@ -91,6 +95,10 @@ class StudioSession:
             except GenomeUnavailableError as exc:
                 self.genome_note = str(exc)
         self.body = BodyView(client.scene)
+        self.pinned_frame = client.scene.add_frame(PINNED_NODE, show_axes=False)
+        self.pinned = BodyView(client.scene, node=PINNED_NODE)
+        """A body kept beside the one on show, to compare two designs side by side."""
+        self.pinned_what = ""
         self._overlays: dict[str, list[viser.SceneNodeHandle]] = {}
         self.kit = KitView(self)
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
@@ -199,6 +207,12 @@ class StudioSession:
             self.show_graph.on_update(lambda _: self._submit_overlays())
             self.opacity.on_update(lambda _: self._apply_opacity())
             self.kit.build_show_gui(gui)
+        with gui.add_folder("Compare"):
+            self.compare_buttons = gui.add_button_group("Side by side", ("Pin the body on show", "Unpin"))
+            self.compare_buttons.on_click(lambda _: self.worker.submit(self._on_compare))
+            self.compare_md = gui.add_markdown(
+                "*Pin a body to keep it beside the next ones (to its left, as seen).*"
+            )
         with gui.add_folder("Decoded parameters", expand_by_default=False):
             self.params = gui.add_markdown("")
 
@@ -566,6 +580,25 @@ class StudioSession:
                 self._draw_overlays()
 
         self.worker.submit(job)
+
+    def _on_compare(self) -> None:
+        """Pin the body on show beside the view (or unpin it): two designs side by side."""
+        with self.lock, self.client.atomic():
+            if self.compare_buttons.value == "Unpin" or self.view is None:
+                self.pinned.show(())
+                self.pinned_what = ""
+                self.compare_md.content = "*Nothing pinned.*"
+                return
+            view = self.view
+            lo, hi = (np.asarray(e) for e in view.report.extent_m)
+            self.pinned_frame.position = (0.0, -(float(hi[1] - lo[1]) + COMPARE_GAP_M), 0.0)
+            self.pinned.show(view.parts)
+            self.pinned_what = self.source
+            self.compare_md.content = (
+                "**Pinned** (left, as seen):\n\n"
+                + walk_line_md(view).removeprefix("On show: ")
+                + f"\n\n*{self.source}*"
+            )
 
     def _apply_opacity(self) -> None:
         """The inspector's part opacity, capped while the kinematic graph is shown."""

@@ -93,6 +93,17 @@ def test_launch_watch_open_cancel_resume_and_survive_a_restart(page, tmp_path):
         page.get_by_role("tab", name="Evolve").click()
         page.get_by_text(run_id[:8]).first.wait_for(timeout=20_000)
         svc.jobs.cancel(run_id)
+        # A run started elsewhere (as `morpho evolve` does) is listed too.
+        from backend.evolution import RunConfig
+        from backend.evolution import _runs as runs
+
+        other = runs.launch(
+            svc.jobs, RunConfig(objective="reach/screen", method="random-sampler", generations=0)
+        )
+        wait_until(
+            lambda: any(o.startswith(other.id[:8]) for o in panel.run_pick.options),
+            what="the CLI's run listed",
+        )
     finally:
         studio.stop()
         svc.stop_worker()

@@ -90,10 +90,15 @@ def test_next_sample_shows_a_new_body(page, bare_studio):
     first = session.design
     assert session.body.part_names[0] == "root"
     assert "No genome model" in page.content()
+    page.get_by_role("tab", name="Inspect").click()
+    page.get_by_role("button", name="Pin the body on show").click()  # to compare with the next
+    wait_until(lambda: session.pinned.part_names == session.body.part_names, what="the pinned body")
+    page.get_by_role("tab", name="Explore").click()
     before = _canvas(page)
     page.get_by_role("button", name="Next sample").click()
     wait_until(lambda: session.updates >= 2, what="the next body")
     assert session.design != first
+    assert session.pinned.part_names and session.pinned_what.startswith("Gallery design")  # still beside it
     assert len(session.body.part_names) == 1 + session.design.n_joints
     page.get_by_role("tab", name="Inspect").click()
     page.get_by_text(f"joints {session.design.n_joints}").first.wait_for(timeout=10_000)
