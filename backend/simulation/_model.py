@@ -85,7 +85,7 @@ class Layout:
     sensors: dict[str, tuple[int, int]] = field(default_factory=dict)
     """Sensor name -> (address, dimension) in ``sensordata``: ``dist/<segment>`` (distance
     to the object, m, capped at :data:`DIST_CUTOFF_M`; pose-search models only), ``tip/<tip>``
-    (the tip's distal point in the object frame, m), ``touch/<tip>`` (found, force x 3, N),
+    (the tip's distal point in the world, m), ``touch/<tip>`` (found, force x 3, N),
     ``self/<a>/<b>`` (found, force x 3 between two appendages)."""
 
 
@@ -175,7 +175,11 @@ class SimState:
         paper's d_i, approximated by a sphere: cheap enough to read every physics step)."""
         return np.stack(
             [
-                np.maximum(np.linalg.norm(self.sensor(lay, f"tip/{n}"), axis=1) - lay.object_radius_m, 0.0)
+                np.maximum(
+                    np.linalg.norm(self.sensor(lay, f"tip/{n}") - self.object_pos(lay), axis=1)
+                    - lay.object_radius_m,
+                    0.0,
+                )
                 for n in lay.tip_names
             ],
             axis=1,
@@ -256,7 +260,7 @@ def build_scene(
 
     ``distance_sensors`` adds exact segment-to-object distances (``dist/<segment>``) for the
     neutral-pose search; they cost several physics steps each, so task models go without
-    and read the cheap ``tip/<tip>`` frame sensors (a tip's distal point in the object frame)."""
+    and read the cheap ``tip/<tip>`` frame sensors (a tip's distal point in the world)."""
     import mujoco
 
     spec = robot_spec_from_kit(kit)
@@ -320,8 +324,6 @@ def build_scene(
             type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"tip_{name}",
-            reftype=mujoco.mjtObj.mjOBJ_BODY,
-            refname="object",
         )
         sensor_names.append(s.name)
     found_force = (1 << 0) | (1 << 1)  # mjtConDataField bits: found, force

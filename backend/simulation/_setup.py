@@ -7,8 +7,9 @@ close the body came to passing the stage where it stopped, for graded rejection)
 2. ``motor_fit`` (−950): the kit cannot be built (a motor does not fit, a joint is
    locked, a part splits). Score: share of joints whose motor fits.
 3. ``pose`` (−900): no neutral pose: no mount × joint pose × object placement brings
-   enough segments close to the object without self-collision. Score: how near the
-   nearest required segments came (1 at the threshold, 0 at the 3 cm sensor cutoff).
+   enough segments close to the object without self-collision. Score: half how near the
+   nearest required segments came (1 at the threshold, 0 at the 3 cm sensor cutoff), half
+   how near the nearest tip came (1 touching, 0 at 30 cm), so far bodies are graded too.
 4. ``drop`` (−850): poses exist, but the object does not come to rest (it rolls off the
    root, or the fingers knock it away) in any of them. Score: the best share of the
    settling time the object stayed in place.
@@ -149,6 +150,10 @@ def _touches_table(model, data, robot_geoms: set, *, tol_m: float = 1e-3) -> boo
     return False
 
 
+_HULL_GROUP = np.array([0, 0, 0, 1, 0, 0], dtype=np.uint8)
+"""Rays see only the collision pieces (geom group 3), not the visual meshes."""
+
+
 def _footprint(obj: ObjectSpec) -> np.ndarray:
     """(5, 2) xy offsets (centre, 4 corners at 90 % of the half extent) for drop rays."""
     hx, hy = 0.45 * obj.size_m[0], 0.45 * obj.size_m[1]
@@ -164,7 +169,7 @@ def _landing_z(model, data, xy: np.ndarray, obj: ObjectSpec, robot_geoms: set) -
     hits = []
     for k, off in enumerate(_footprint(obj)):
         start = np.array([xy[0] + off[0], xy[1] + off[1], 0.5])
-        d = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid)
+        d = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), _HULL_GROUP, 1, -1, geomid)
         if d >= 0 and int(geomid[0]) in robot_geoms:
             hits.append(start[2] - d)
         elif k == 0:
@@ -279,6 +284,7 @@ def prepare(
     n_seg = len(kit.mounts)
     need = max(1, min(cfg.min_near_segments, n_seg))
     best_near_score = 0.0
+    found_pose = False
     best_stay = 0.0
     chosen = None
     for mount in mounts:
@@ -350,13 +356,17 @@ def prepare(
         near = (dist < cfg.near_m).sum(axis=1)
         nearest = np.sort(dist, axis=1)[:, :need]
         span = DIST_CUTOFF_M - cfg.near_m
-        near_score = np.clip(1.0 - (nearest - cfg.near_m) / span, 0.0, 1.0).mean(axis=1)
+        close = np.clip(1.0 - (nearest - cfg.near_m) / span, 0.0, 1.0).mean(axis=1)
+        # beyond the 3 cm sensor cutoff, grade by the nearest tip's distance (0 at 30 cm)
+        far = np.clip(1.0 - end.tip_distances(lay).min(axis=1) / 0.3, 0.0, 1.0)
+        near_score = 0.5 * close + 0.5 * far
         v = np.linalg.norm(end.object_linvel(lay), axis=1)
         w = np.linalg.norm(end.object_angvel(lay), axis=1)
         rest = (v < cfg.rest_speed_m_s) & (w < cfg.rest_spin_rad_s) & in_place[:, -1]
         pose_ok = near >= need
         best_near_score = max(best_near_score, float(near_score.max()))
         if pose_ok.any():
+            found_pose = True
             best_stay = max(best_stay, float(stay_share[pose_ok].max()))
         ok = np.flatnonzero(pose_ok & rest)
         if len(ok):
@@ -369,8 +379,7 @@ def prepare(
                 break  # the nominal mount works: keep it
     details = {"min_near_segments": need}
     if chosen is None:
-        any_pose = best_stay > 0.0 or best_near_score >= 1.0
-        if not any_pose:
+        if not found_pose:
             return Rejection(
                 REJECTION_FITNESS["pose"],
                 "pose",

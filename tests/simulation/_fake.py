@@ -43,7 +43,7 @@ def state(
     linvel=(0.0, 0.0, 0.0),
     angvel_body=(0.0, 0.0, 0.0),
     q=(0.0, 0.0),
-    tip=((0.1, 0.0, 0.0), (0.0, 0.1, 0.0)),
+    tip=((0.1, 0.0, 0.0), (0.0, 0.1, 0.0)),  # relative to the object (added to ``pos``)
     touch=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
     self_force=(0.0, 0.0, 0.0),
 ) -> SimState:
@@ -52,7 +52,8 @@ def state(
     qvel = np.array([[0.0, 0.0, *linvel, *angvel_body]])
     found = [1.0 if np.any(t) else 0.0 for t in touch]
     contacts = [found[0], *touch[0], found[1], *touch[1], float(np.any(self_force)), *self_force]
-    sd = np.array([[*tip[0], *tip[1], *contacts]], dtype=float)
+    tips = [np.add(pos, t) for t in tip]  # the sensors read world positions
+    sd = np.array([[*tips[0], *tips[1], *contacts]], dtype=float)
     return SimState(qpos, qvel, sd)
 
 

@@ -46,7 +46,7 @@ def test_pose_search_rejects_a_body_that_cannot_reach_the_object():
     rej = prepare(gripper(2, 1, elevation=-0.8), load("rotate", {"objects": "cube_6cm"}))
     assert isinstance(rej, Rejection), "a body with its fingers below the palm found a neutral pose"
     assert rej.stage == "pose" and rej.fitness == REJECTION_FITNESS["pose"] == -900.0
-    assert 0.0 <= rej.stage_score < 1.0 and "within 1.5 cm" in rej.reason
+    assert 0.0 < rej.stage_score < 0.5 and "within 1.5 cm" in rej.reason  # graded by the tips, far off
 
 
 def test_screen_fitness_result_is_recorded_with_its_tier(sim_design, sim_kit):
