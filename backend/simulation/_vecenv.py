@@ -273,8 +273,8 @@ class SetupTask:
     """A :class:`BatchTask` over one of SIM's tasks and a prepared design (``Setup``).
 
     Environment ``i`` simulates object ``i mod n_objects`` (equal environments per object,
-    ``Batch.set_models``) and starts from that object's settled start state with the servos
-    at the neutral pose. Each control step: the task turns actions into joint targets
+    ``Batch.set_models``; fewer environments than objects spread over the list) and starts
+    from that object's settled start state with the servos at the neutral pose. Each control step: the task turns actions into joint targets
     (``action_to_ctrl``) and, for pick, a pull on the object (``applied_force``); after the
     physics, ``terminated``, the reward terms (``drop`` = terminated, as ``Task.reward``),
     the fitness integrand and the task-state advance (goals, contacts, pull schedule) are
@@ -308,7 +308,9 @@ class SetupTask:
 
         n, k = batch.nsim, len(self.setup.models)
         self.fitness_mode = fitness
-        self.env_object = np.arange(n) % k
+        # Equal environments per object; fewer environments than objects (a small fitness
+        # replay) spread over the list, so they are not all of its first kind (cubes).
+        self.env_object = np.arange(n) % k if n >= k else (np.arange(n) * k) // n
         if k > 1:
             batch.set_models([self.setup.models[i] for i in self.env_object])
         self.qpos, self.qvel = batch.bind("qpos"), batch.bind("qvel")

@@ -107,6 +107,9 @@ def test_objects_alternate_and_start_from_their_settled_state():
     # each environment simulates its own object's model
     sizes = [env.batch.get_model(i).geom_size[env.batch.get_model(i).geom("object").id, 0] for i in range(4)]
     np.testing.assert_allclose(sizes, [0.03, 0.02, 0.03, 0.02])
+    one = SetupTask(_setup(), _StandInTask())
+    TaskVecEnv(one, num_envs=1, nthread=1)
+    np.testing.assert_array_equal(one.env_object, [0])
 
 
 def test_a_step_weights_terms_adds_drop_and_advances_the_task_state():
