@@ -274,10 +274,11 @@ class SetupTask:
 
     Environment ``i`` simulates object ``i mod n_objects`` (equal environments per object,
     ``Batch.set_models``; fewer environments than objects spread over the list) and starts
-    from that object's settled start state with the servos at the neutral pose. Each control step: the task turns actions into joint targets
-    (``action_to_ctrl``) and, for pick, a pull on the object (``applied_force``); after the
-    physics, ``terminated``, the reward terms (``drop`` = terminated, as ``Task.reward``),
-    the fitness integrand and the task-state advance (goals, contacts, pull schedule) are
+    from that object's settled start state with the servos at the neutral pose. Each
+    control step: the task turns actions into joint targets (``action_to_ctrl``) and, for
+    pick, a pull on the object (``applied_force``); after the physics, ``terminated``, the
+    reward terms (``drop`` = terminated, as ``Task.reward``), the fitness integrand and the
+    task-state advance (goals, contacts, pull schedule) are
     evaluated on the bound arrays. Actor and critic see the same privileged observation.
     """
 
