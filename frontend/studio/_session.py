@@ -33,6 +33,7 @@ from frontend.studio._kitview import KitView
 from frontend.studio._overlays import draw_graph, draw_voxels
 from frontend.studio._pad import pad_figure
 from frontend.studio._page import PageLink
+from frontend.studio._rollout import RolloutView, kit_with_policy_zip, trained_policies
 from frontend.studio._worker import LatestWorker
 
 if TYPE_CHECKING:
@@ -99,6 +100,9 @@ class StudioSession:
         self.pinned = BodyView(client.scene, node=PINNED_NODE)
         """A body kept beside the one on show, to compare two designs side by side."""
         self.pinned_what = ""
+        self.rollout = RolloutView(client.scene)
+        """A trained policy's fitness rollout, when one plays."""
+        self._rollout_stop = threading.Event()
         self._overlays: dict[str, list[viser.SceneNodeHandle]] = {}
         self.kit = KitView(self)
         self.worker = LatestWorker(f"studio-body-{client.client_id}", on_error=self._report_error)
@@ -131,6 +135,7 @@ class StudioSession:
             self._build_inspect(gui)
         with tabs.add_tab("Kit", viser.Icon.PACKAGE):
             self.kit.build_gui(gui)
+            self._build_policy(gui)
         with tabs.add_tab("Evolve", viser.Icon.CHART_LINE):
             self.evolve.build_gui(gui)
 
@@ -195,6 +200,75 @@ class StudioSession:
             self.nudge_button.on_click(self._on_nudge)
             self.back_button = gui.add_button("Back", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
             self.back_button.on_click(self._on_back)
+
+    def _build_policy(self, gui: viser.GuiApi) -> None:
+        with gui.add_folder("Trained policy"):
+            self.policy_md = gui.add_markdown(
+                "*Policies trained on the design on show (`morpho train`, or a run's training tier).*"
+            )
+            self.policy_find = gui.add_button("Find trained policies", icon=viser.Icon.SEARCH)
+            self.policy_find.on_click(lambda _: self.find_policies())
+            self.policy_pick = gui.add_dropdown("Policy", ("–",))
+            self.policy_buttons = gui.add_button_group("Rollout", ("Play", "Stop"))
+            self.policy_buttons.on_click(lambda _: self._on_rollout(self.policy_buttons.value))
+            self.policy_download = gui.add_button("Download kit with policy (.zip)", icon=viser.Icon.DOWNLOAD)
+            self.policy_download.on_click(lambda _: self._download_kit_with_policy())
+
+    def find_policies(self) -> list:
+        """List the trained policies of the design on show (``policy.train`` jobs)."""
+        jobs = trained_policies(self.service.jobs, self.design) if self.design is not None else []
+        self._policies = {f"{j.params.get('task', '?')} · {j.id[:8]} · {j.state}": j for j in jobs}
+        self.policy_pick.options = tuple(self._policies) or ("–",)
+        self.policy_md.content = (
+            f"**{len(jobs)} trained polic{'y' if len(jobs) == 1 else 'ies'}** for the design on show."
+            if jobs
+            else "*No trained policy for the design on show* (`morpho train DESIGN.json --task pick`)."
+        )
+        return jobs
+
+    def _policy_job(self):
+        return getattr(self, "_policies", {}).get(self.policy_pick.value)
+
+    def _on_rollout(self, what: str) -> None:
+        self._rollout_stop.set()
+        if what == "Stop":
+            with self.lock, self.client.atomic():
+                self.rollout.clear()
+                for n in self.body.part_names:
+                    self.body.handle(n).visible = True
+            return
+        job = self._policy_job()
+        if job is None:
+            self._notify("No policy chosen", "Find the trained policies of the design on show first.")
+            return
+        from backend.simulation._replay import Recording
+
+        try:
+            rec = Recording.load(job.run_dir)
+        except ValueError as exc:
+            self._notify("Cannot play this rollout", str(exc))
+            return
+        stop = self._rollout_stop = threading.Event()
+        with self.lock, self.client.atomic():
+            for n in self.body.part_names:  # the rollout shows the robot in its task's scene
+                self.body.handle(n).visible = False
+            self.rollout.show(rec)
+
+        def run() -> None:
+            self.rollout.play(rec, stop=stop, atomic=self.client.atomic)
+
+        threading.Thread(target=run, name="studio-rollout", daemon=True).start()
+
+    def _download_kit_with_policy(self) -> None:
+        job = self._policy_job()
+        kit = self.service.cached_kit(self.design) if self.design is not None else None
+        if job is None:
+            self._notify("No policy chosen", "Find the trained policies of the design on show first.")
+        elif kit is None or kit.rejected:
+            self._notify("No kit yet", "Build the kit of the design on show first (above).")
+        else:
+            data = kit_with_policy_zip(kit.to_zip_bytes(), job.run_dir)
+            self.client.send_file_download("kit-with-policy.zip", data, save_immediately=True)
 
     def _build_inspect(self, gui: viser.GuiApi) -> None:
         self.summary = gui.add_markdown("")
@@ -631,5 +705,6 @@ class StudioSession:
         """Stop this tab's worker and animation (``wait``: also a kit build in flight)."""
         self.worker.close()
         self.evolve.close()
+        self._rollout_stop.set()
         self.service.cancel_prefetch(owner=self)
         self.kit.close(wait=wait)

@@ -268,3 +268,30 @@ def test_the_studio_asks_for_its_token(page):
         page.get_by_role("button", name="Next sample").wait_for(timeout=30_000)
     finally:
         s.stop()
+
+
+def test_play_a_trained_policy_s_rollout(page, tmp_path):
+    from backend.jobs import JobStore, register_kind
+    from tests.frontend.test_rollout import _recording
+
+    register_kind("policy.train", "backend.simulation._policy_train:_policy_train_job")
+    store = JobStore(tmp_path / "jobs.sqlite")
+    s = Studio(StudioConfig(port=0), service=DesignService(ServiceConfig(resolution=64), jobs=store))
+    try:
+        session = _open(page, s)
+        job = store.submit("policy.train", {"design": session.design.to_dict(), "task": "pick"})
+        rec = _recording(frames=60)  # 0.6 s at the recording's 10 ms a frame
+        rec.save(job.run_dir)
+        page.get_by_role("tab", name="Kit").click()
+        page.get_by_role("button", name="Find trained policies").click()
+        page.get_by_text("1 trained policy").first.wait_for(timeout=20_000)
+        assert session.policy_pick.value.startswith(f"pick · {job.id[:8]}")
+        page.get_by_role("button", name="Play").click()
+        wait_until(lambda: session.rollout.shown_frame == rec.num_frames - 1, what="the rollout's last frame")
+        assert session.rollout.bodies == (0, 1)
+        assert not any(session.body.handle(n).visible for n in session.body.part_names)
+        page.get_by_role("button", name="Stop").click()
+        wait_until(lambda: session.rollout.bodies == (), what="the rollout cleared")
+        assert all(session.body.handle(n).visible for n in session.body.part_names)
+    finally:
+        s.stop()
