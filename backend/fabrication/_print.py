@@ -14,8 +14,8 @@ as ``part_too_big``; with ``reject_oversize`` it rejects the design).
 Support estimate: every downward face steeper than ``overhang_deg`` from vertical (its
 normal within ``90° − overhang_deg`` of straight down) and above the first layer needs
 support under it. Support volume = Σ (face area projected on the bed × its height above
-the bed) × ``support_density``; the columns are taken down to the bed (an upper bound where
-they would stand on the part itself). Grams at the PLA density.
+the bed) × ``support_density`` (fitted to PrusaSlicer); the columns are taken down to the
+bed. Grams at the PLA density.
 """
 
 from __future__ import annotations
@@ -43,9 +43,12 @@ class PrintConfig:
     overhang_deg: float = 45.0
     """Overhangs below this angle from the horizontal print without support (the usual
     FDM rule; PrusaSlicer's default support threshold is 55° from vertical, similar)."""
-    support_density: float = 0.15
-    """Share of a support column's volume that is printed (modelled: PrusaSlicer's default
-    rectilinear support at 2 mm spacing is about 15-20 %)."""
+    support_density: float = 0.5
+    """Printed share of a support column's volume, fitted to PrusaSlicer 2.5 (default profile
+    with ``--support-material``) on the three parts of the two-joint print kit: the slicer's
+    support grams 25.1 / 17.0 / 12.5 g against 27.6 / 12.1 / 11.8 g estimated (least squares
+    0.49; the slicer also supports pockets and holes, and adds dense interface layers, which a
+    plain 15 % pattern density misses by 3-5x). ``benchmarks/bench_kit.py --slicer``."""
     first_layer_m: float = 0.3 * MM
     """Faces lower than this rest on the bed (need no support)."""
 
@@ -92,7 +95,10 @@ def lay_flat(name: str, mesh: trimesh.Trimesh, config: PrintConfig | None = None
     import trimesh
 
     cfg = config or PrintConfig()
-    poses, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1, seed=0)
+    try:
+        poses, probs = trimesh.poses.compute_stable_poses(mesh, n_samples=1, seed=0)
+    except (ValueError, IndexError, np.linalg.LinAlgError):  # a degenerate hull: keep the pose
+        poses, probs = np.eye(4)[None], np.ones(1)
     verts, faces_i = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     areas = np.asarray(mesh.area_faces)
 
