@@ -143,5 +143,8 @@ class Rotate(Task):
         return fell | (tilt > c.max_tilt_rad) | drift
 
     def fitness_rate(self, lay: Layout, state: SimState, ts: TaskState) -> np.ndarray:
-        """ω_z of the object, world frame (rad/s): its integral is the net rotation."""
-        return state.object_angvel(lay)[:, 2]
+        """ω_z of the object, world frame (rad/s), while it is on the root (not fallen, tipped
+        or drifted off): its integral is the net rotation in hand. An object spinning as it
+        falls, or tumbling on the floor, adds nothing, so a spin-and-drop scores only what it
+        turned before the drop."""
+        return np.where(self.terminated(lay, state, ts), 0.0, state.object_angvel(lay)[:, 2])

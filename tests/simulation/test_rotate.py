@@ -94,3 +94,14 @@ def test_functions_are_vectorised():
     assert obs.shape == (3, 2 + 2 + 3 + 4 + 4 + 3 + 3)
     total, terms = task.reward(LAYOUT, s, ts, np.zeros((3, 2)), np.zeros((3, 2)))
     assert total.shape == (3,) and all(v.shape == (3,) for v in terms.values())
+
+
+def test_fitness_counts_rotation_in_hand_only():
+    task = load("rotate")
+    ts = _start(task)
+    in_hand = state(pos=(0.01, 0.0, 0.3), angvel_body=(0.0, 0.0, 1.5))
+    falling = state(pos=(0.01, 0.0, 0.2), angvel_body=(0.0, 0.0, 9.0))  # 10 cm below: dropped
+    both = {k: np.repeat(v, 2, axis=0) for k, v in ts.items()}
+    rate = task.fitness_rate(LAYOUT, stack(in_hand, falling), both)
+    assert rate.tolist() == [1.5, 0.0]
+    assert task.fitness_from_integral(np.array([45.0]), 30.0)[0] == 1.5  # net rotation / window
