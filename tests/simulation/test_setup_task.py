@@ -148,3 +148,18 @@ def test_the_pull_acts_only_in_the_fitness_window():
     obj = bt.model.body("object").id
     np.testing.assert_array_equal(bt.xfrc[:, obj, 0], [0.5, 0.5])
     assert np.count_nonzero(bt.xfrc) == 2
+
+
+def test_train_policy_in_a_temporary_directory_returns_the_replay_fitness():
+    from backend.simulation._policy_train import train_policy
+    from tests.simulation.test_policy_train import TINY
+
+    setup = _setup()
+    setup.design = SimpleNamespace(to_dict=lambda: {"format": "stand-in"})
+    setup.mount = SimpleNamespace(name="up")
+    res = train_policy(setup, _StandInTask(), TINY.replace(fitness_envs=2), None, seed=0, iterations=1)
+    assert res.out_dir is None and res.iterations == 1
+    # the stand-in's fitness integrand is 1 per second: the window's mean rate is exactly 1
+    assert res.fitness == pytest.approx(1.0)
+    assert res.details["replay"]["per_env"] == pytest.approx([1.0, 1.0])
+    assert set(res.terms) == {"height", "drop"}
