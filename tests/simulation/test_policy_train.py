@@ -108,3 +108,21 @@ def test_an_existing_run_is_not_overwritten_and_resume_must_match(tmp_path):
         train_task(_task(), TINY, d, seed=0, iterations=1)
     with pytest.raises(ResumeMismatchError, match="seed"):
         train_task(_task(), TINY, d, resume=True, seed=1, iterations=1)
+
+
+def test_the_policy_train_job_kind_runs_through_the_job_store(tmp_path):
+    """A design the compiler rejects ends the job at once with the paper's -1000 result."""
+    import backend.simulation._policy_train  # noqa: F401  (registers policy.train)
+    from backend.design import sample_designs
+    from backend.jobs import JobStore, ThreadExecutor, Worker, registered_kinds
+
+    assert "policy.train" in registered_kinds()
+    # the first design of seed 7's stream reaches outside the grid (a compile rejection)
+    design = next(iter(sample_designs(1, seed=7))).to_dict()
+    store = JobStore(tmp_path / "jobs.sqlite")
+    job = store.submit("policy.train", {"design": design, "task": "rotate"})
+    with ThreadExecutor(1) as ex:
+        Worker(store, executor=ex, max_cpu_jobs=1, poll_s=0.01).run(until_idle=True)
+    done = store.get(job.id)
+    assert done.state == "done", done.error
+    assert done.result["fitness"] == -1000.0 and done.result["stage"] == "compile"
