@@ -36,7 +36,7 @@ def _fitness(args: argparse.Namespace) -> int:
     if args.json is not None and args.json.is_dir():
         raise CliError(f"--json {args.json} is a directory")
     design = load_design(args.design, args.index)
-    bar = None if args.quiet else tqdm(total=100, desc="setup", unit="%", leave=False)
+    bar = None if args.quiet else tqdm(total=100, desc="kit", unit="%", leave=False)
 
     def progress(stage: str, frac: float) -> None:
         if bar is not None:

@@ -69,7 +69,7 @@ def evaluate_fitness(
 ) -> FitnessResult:
     """Fitness of ``design`` on ``task`` at ``tier``. Unknown task -> ``KeyError``; bad tier or
     overrides -> ``ValueError``; ``quick``/``full`` without LEARN's code -> :class:`TierUnavailableError`.
-    ``progress(stage, fraction)`` is called as the work goes (``setup``, then the tier's stages)."""
+    ``progress(stage, fraction)`` is called as the work goes (the setup's stages, then the tier's)."""
     if tier not in TIERS:
         raise ValueError(f"unknown tier {tier!r}; tiers: {', '.join(TIERS)}")
     t0 = time.perf_counter()
@@ -78,9 +78,7 @@ def evaluate_fitness(
 
         overrides = {**(overrides or {}), "objects": SCREEN_OBJECT}  # the screen runs one object
     task_obj = load(task, overrides)
-    if progress is not None:
-        progress("setup", 0.0)
-    setup = prepare(design, task_obj, seed=seed)
+    setup = prepare(design, task_obj, seed=seed, progress=progress)
     if isinstance(setup, Rejection):
         return FitnessResult(
             fitness=setup.fitness,

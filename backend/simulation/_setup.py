@@ -21,6 +21,7 @@ drop points, each held for :attr:`PoseSearchConfig.settle_s` with the servos at 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -264,15 +265,23 @@ def _build_or_reject(design: Design, cfg: PoseSearchConfig, t0: float):
 
 
 def prepare(
-    design: Design, task: Task, *, seed: int = 0, config: PoseSearchConfig | None = None
+    design: Design,
+    task: Task,
+    *,
+    seed: int = 0,
+    config: PoseSearchConfig | None = None,
+    progress: Callable[[str, float], None] | None = None,
 ) -> Setup | Rejection:
     """The design's :class:`Setup` on ``task``, or the :class:`Rejection` of the first
-    stage it fails (module docstring)."""
+    stage it fails (module docstring); ``progress(stage, fraction)`` reports ``kit``,
+    ``pose search`` (per mount) and ``settle`` (per object)."""
     import mujoco
     import mujoco.rollout
 
     cfg = config or PoseSearchConfig()
     t0 = time.perf_counter()
+    report = progress or (lambda stage, frac: None)
+    report("kit", 0.0)
     kit, rej = _build_or_reject(design, cfg, t0)
     if rej is not None:
         return rej
@@ -287,7 +296,8 @@ def prepare(
     found_pose = False
     best_stay = 0.0
     chosen = None
-    for mount in mounts:
+    for mi, mount in enumerate(mounts):
+        report("pose search", mi / len(mounts))
         model, lay = build_scene(kit, mount, ref, table_top_z_m=table_z, distance_sensors=True)
         data = mujoco.MjData(model)
         robot = set(_robot_geoms(model).tolist())
@@ -397,6 +407,7 @@ def prepare(
             details,
         )
     _, mount, q0, xy, n_near, n_tried = chosen
+    report("settle", 0.0)
     return _settle_objects(
         design, task, kit, mount, q0, xy, cfg, t0, {**details, "near_segments": n_near, "candidates": n_tried}
     )
