@@ -204,15 +204,18 @@ def test_nudge_back_pad_and_open_a_design_file(page, genome_studio, tmp_path):
     assert session.design == g.design
 
 
-def test_download_kit_and_design(page, genome_studio):
-    svc = genome_studio.service
-    # The gallery promises a buildable design per appendage count (a{n}-0); take the first.
-    gid = next(g.id for g in svc.gallery() if g.id.endswith("-0") and not svc.kit(g.design).rejected)
+def test_download_kit_and_design(page, genome_studio, tmp_path):
+    from tests.fabrication._designs import arm_design, segment
+
+    # A design the fabrication stage builds (its own tests' two-joint arm), opened as a file.
+    arm = arm_design([segment(), segment(hinge_axis="normal")])
+    path = tmp_path / "arm.json"
+    path.write_text(arm.to_json(indent=2))
     session = _open(page, genome_studio)
-    page.get_by_role("combobox", name="Gallery").click()
-    page.get_by_role("option", name=gid).first.click()
-    page.get_by_role("button", name="Open gallery design").click()
-    wait_until(lambda: session.source.startswith(f"Gallery design {gid}"), timeout_s=60, what=gid)
+    with page.expect_file_chooser() as fc:
+        page.get_by_role("button", name="Open design file").click()
+    fc.value.set_files(str(path))
+    wait_until(lambda: session.source.startswith("Design file arm.json"), timeout_s=60, what="the arm")
     design = session.design
     page.get_by_role("tab", name="Kit").click()
     with page.expect_download(timeout=180_000) as dl:
