@@ -273,18 +273,30 @@ def test_the_studio_asks_for_its_token(page):
         s.stop()
 
 
-def test_play_a_trained_policy_s_rollout(page, tmp_path):
+def test_play_a_trained_policy_s_rollout_and_download_its_kit(page, tmp_path):
     from backend.jobs import JobStore, register_kind
+    from tests.fabrication._designs import arm_design, segment
     from tests.frontend.test_rollout import _recording
 
     register_kind("policy.train", "backend.simulation._policy_train:_policy_train_job")
     store = JobStore(tmp_path / "jobs.sqlite")
-    s = Studio(StudioConfig(port=0), service=DesignService(ServiceConfig(resolution=64), jobs=store))
+    service = DesignService(ServiceConfig(resolution=64), build_kit=load_build_kit()[0], jobs=store)
+    s = Studio(StudioConfig(port=0), service=service)
     try:
         session = _open(page, s)
-        job = store.submit("policy.train", {"design": session.design.to_dict(), "task": "pick"})
+        arm = arm_design([segment(), segment(hinge_axis="normal")])  # a design that builds
+        path = tmp_path / "arm.json"
+        path.write_text(arm.to_json())
+        with page.expect_file_chooser() as fc:
+            page.get_by_role("button", name="Open design file").click()
+        fc.value.set_files(str(path))
+        wait_until(lambda: session.design == arm, timeout_s=60, what="the arm")
+        # A policy trained on it: its job's run directory holds the rollout and the policy.
+        job = store.submit("policy.train", {"design": arm.to_dict(), "task": "pick"})
         rec = _recording(frames=60)  # 0.6 s at the recording's 10 ms a frame
         rec.save(job.run_dir)
+        (job.run_dir / "policy.pt").write_bytes(b"torchscript policy")
+        (job.run_dir / "fitness.json").write_text('{"fitness": 0.25}')
         page.get_by_role("tab", name="Kit").click()
         page.get_by_role("button", name="Find trained policies").click()
         page.get_by_text("1 trained policy").first.wait_for(timeout=20_000)
@@ -296,5 +308,14 @@ def test_play_a_trained_policy_s_rollout(page, tmp_path):
         page.get_by_role("button", name="Stop").click()
         wait_until(lambda: session.rollout.bodies == (), what="the rollout cleared")
         assert all(session.body.handle(n).visible for n in session.body.part_names)
+        # The kit with the policy in it.
+        page.get_by_role("button", name="Build kit").click()
+        wait_until(lambda: service.cached_kit(arm) is not None, timeout_s=300, what="the kit")
+        with page.expect_download(timeout=60_000) as dl:
+            page.get_by_role("button", name="Download kit with policy (.zip)").click()
+        with zipfile.ZipFile(io.BytesIO(Path(dl.value.path()).read_bytes())) as zf:
+            names = set(zf.namelist())
+            assert {"robot.xml", "policy/policy.pt", "policy/fitness.json"} <= names
+            assert zf.read("policy/policy.pt") == b"torchscript policy"
     finally:
         s.stop()
