@@ -129,7 +129,9 @@ def channel_tools(route: CableRoute) -> list:
     pts = route.points_m
     for i in range(1, len(pts) - 1):
         a, b = pts[i], pts[i + 1]
-        u = (b - a) / max(np.linalg.norm(b - a), 1e-12)
+        if np.linalg.norm(b - a) < 1e-6:  # e.g. a ring hub: its centre is already outside
+            continue
+        u = (b - a) / np.linalg.norm(b - a)
         start = a - u * r
         end = b + u * (r if i < len(pts) - 2 else 2 * MM)
         out.append(cylinder(start, end - start, float(np.linalg.norm(end - start)), CABLE_CHANNEL_D_M))

@@ -74,8 +74,12 @@ def _frame_z(direction: np.ndarray) -> np.ndarray:
 
 
 def cylinder(start_m: np.ndarray, direction: np.ndarray, length_m: float, diameter_m: float):
-    """A Manifold cylinder from ``start_m`` along ``direction`` (world, metres)."""
+    """A Manifold cylinder from ``start_m`` along ``direction`` (world, metres); empty for a
+    zero direction or length (a NaN pose would poison every boolean it takes part in)."""
     import manifold3d as m3
+
+    if not np.linalg.norm(direction) > 1e-12 or not length_m > 0:
+        return m3.Manifold()
 
     c = m3.Manifold.cylinder(float(length_m), float(diameter_m) / 2, -1.0, 16)
     T = np.zeros((3, 4))

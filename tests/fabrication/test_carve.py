@@ -48,3 +48,13 @@ def test_carve_counts_pieces_drops_crumbs_and_keeps_voids():
     out, pieces, _ = carve(block, [void, edge])
     assert pieces == 1
     assert out.volume() == pytest.approx(0.04 * 0.02 * 0.02 - 0.0011 * 0.02 * 0.02 - 0.004**3, rel=1e-6)
+
+
+def test_a_zero_length_cylinder_is_empty_not_a_nan_solid():
+    from backend.fabrication._carve import cylinder
+
+    assert cylinder(np.zeros(3), np.zeros(3), 0.01, 0.005).is_empty()
+    assert cylinder(np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.0, 0.005).is_empty()
+    c = cylinder(np.zeros(3), np.array([0.0, 0.0, 2.0]), 0.01, 0.005)
+    # 16-gon of circumradius 2.5 mm, 10 mm long: 8 r² sin(π/8) ... area 16/2 r² sin(2π/16).
+    assert c.volume() == pytest.approx(8 * 0.0025**2 * np.sin(2 * np.pi / 16) * 0.01, rel=1e-6)
