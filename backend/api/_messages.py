@@ -171,7 +171,8 @@ class KitJobMsg(_Message):
     """The job's id: ``GET /api/jobs/{id}`` (and its events) show the same build."""
     state: KitJobState
     stage: str
-    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, ``carve``, ``export``)."""
+    """The fabrication stage running (``compile``, ``fit``, ``mesh``, ``sweep``, ``carve``,
+    ``check``, ``export``)."""
     fraction: float
     """Progress of that stage, 0-1."""
     reasons: list[Reason] = Field(default_factory=list)

@@ -38,42 +38,56 @@ class GalleryItem:
 
 
 def buildable(design: Design) -> bool:
-    """Valid at the validity resolution (128³) and accepted by the fabrication stage (its
-    fit check, then the kit)."""
+    """Accepted by the fabrication stage (its fit check, then the kit) and valid at the
+    validity resolution (128³); cheapest verdict first, since most sampled designs fail."""
     from backend.fabrication import build_kit, plan_mounts
 
-    if not compile_design(design, resolution=VALIDITY_RESOLUTION).valid:
+    if any(
+        m.reasons
+        for m in plan_mounts(compile_design(design, resolution=FIT_RESOLUTION), stop_at_failure=True)
+    ):
         return False
-    if any(m.reasons for m in plan_mounts(compile_design(design, resolution=FIT_RESOLUTION))):
+    if not compile_design(design, resolution=VALIDITY_RESOLUTION).valid:
         return False
     return not build_kit(design).rejected
 
 
-BUILDABLE_CANDIDATES = 4
-"""Buildable designs drawn per appendage count; the one with the most joints is kept
-(the fit check accepts few long chains, so the first one found is often all stubs)."""
+def gallery_pair(n: int, *, seed: int = GALLERY_SEED) -> tuple[GalleryItem, GalleryItem]:
+    """The two gallery designs with ``n`` appendages, each from its own seeded stream (so
+    each can be rebuilt alone, or all at once in parallel): ``a{n}-0``, the first sampled
+    design with at most ``n + 1`` joints that is :func:`buildable` (longer chains almost
+    never pass the fit check, ``docs/fabrication.md``), then ``a{n}-1``, the first valid one
+    with at least two joints per appendage (at most :data:`MAX_GALLERY_JOINTS`)."""
+    return buildable_entry(n, seed=seed), rich_entry(n, seed=seed)
+
+
+def buildable_entry(n: int, *, seed: int = GALLERY_SEED) -> GalleryItem:
+    """``a{n}-0`` of :func:`gallery_pair` (stream ``[seed, n]``)."""
+    rng = np.random.default_rng([seed, n])
+    while True:
+        d = sample_design(rng, n_appendages=n)
+        if d.n_joints <= n + 1 and buildable(d):
+            return GalleryItem(id=f"a{n}-0", design=d)
+
+
+def rich_entry(n: int, *, seed: int = GALLERY_SEED) -> GalleryItem:
+    """``a{n}-1`` of :func:`gallery_pair` (stream ``[seed, n, 1]``)."""
+    rng = np.random.default_rng([seed, n, 1])
+    while True:
+        d = sample_design(rng, n_appendages=n)
+        joints_ok = 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS
+        if joints_ok and compile_design(d, resolution=VALIDITY_RESOLUTION).valid:
+            return GalleryItem(id=f"a{n}-1", design=d)
 
 
 def make_gallery(*, seed: int = GALLERY_SEED) -> list[GalleryItem]:
-    """Per appendage count 1-5: a buildable design (:func:`buildable`; the one with the most
-    joints of :data:`BUILDABLE_CANDIDATES`), then a valid one with at least two joints per
-    appendage (both with at most 14 joints)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for n in range(1, 6):
-        found: list[Design] = []
-        while len(found) < BUILDABLE_CANDIDATES:
-            d = sample_design(rng, n_appendages=n)
-            if d.n_joints <= MAX_GALLERY_JOINTS and buildable(d):
-                found.append(d)
-        out.append(GalleryItem(id=f"a{n}-0", design=max(found, key=lambda d: d.n_joints)))
-        while True:
-            d = sample_design(rng, n_appendages=n)
-            joints_ok = 2 * n <= d.n_joints <= MAX_GALLERY_JOINTS
-            if joints_ok and compile_design(d, resolution=VALIDITY_RESOLUTION).valid:
-                out.append(GalleryItem(id=f"a{n}-1", design=d))
-                break
-    return out
+    """Per appendage count 1-5, :func:`gallery_pair`."""
+    return [g for n in range(1, 6) for g in gallery_pair(n, seed=seed)]
+
+
+def write_gallery(items: list[GalleryItem], path: Path = GALLERY_PATH) -> None:
+    """``items`` as the shipped gallery file."""
+    path.write_text(json.dumps([{"id": g.id, "design": g.design.to_dict()} for g in items], indent=1) + "\n")
 
 
 @cache
@@ -86,7 +100,5 @@ def load_gallery() -> tuple[GalleryItem, ...]:
 if __name__ == "__main__":
     items = make_gallery()
     print("\n".join(f"{g.id}: topology {g.design.topology}" for g in items))  # noqa: T201
-    GALLERY_PATH.write_text(
-        json.dumps([{"id": g.id, "design": g.design.to_dict()} for g in items], indent=1) + "\n"
-    )
+    write_gallery(items)
     print(f"wrote {len(items)} designs to {GALLERY_PATH}")  # noqa: T201

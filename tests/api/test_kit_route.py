@@ -98,7 +98,7 @@ def test_kit_jobs_report_progress_and_give_the_same_zip(kit_job_service):
     assert zipped.content == direct.content
     stages = [st for state, st, _ in done["seen"] if state == "running" and st]
     # Progress was visible while it ran, in the fabrication stage's own stage names.
-    assert stages and set(stages) <= {"compile", "fit", "mesh", "sweep", "carve", "export"}
+    assert stages and set(stages) <= {"compile", "fit", "mesh", "sweep", "carve", "check", "export"}
     assert len(set(stages)) >= 2
     rejected = _poll(kit_client, second["id"])
     assert rejected["state"] == "rejected" and rejected["zip_url"] is None
