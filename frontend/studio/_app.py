@@ -85,6 +85,10 @@ _JUNK_ERRORS = ("DecodeError", "ValidationError", "AssertionError", "ValueError"
 validation errors, the asserts and casts of its GUI update handler)."""
 
 
+_JUNK_LOGGERS = ("websockets.server", "websockets")
+"""The loggers whose "connection handler failed" tracebacks the studio turns into one line."""
+
+
 class _JunkFilter(logging.Filter):
     """Turns the websockets library's "connection handler failed" traceback for a junk
     message into one warning line (and counts it)."""
@@ -154,9 +158,11 @@ class Studio:
         connection, and one it cannot apply (made-up property names, values of the wrong
         type) fails in a task on Viser's event loop; either way, from a tab with or without
         the token, the message is dropped with one log line instead of a traceback."""
-        junk = _JunkFilter(self)
-        for name in ("websockets.server", "websockets"):
-            logging.getLogger(name).addFilter(junk)
+        # Logger filters are process-wide: the studio takes its filter off again in stop(),
+        # or a stopped studio's filter would rewrite (and count) the next studio's records.
+        self._junk_filter = _JunkFilter(self)
+        for name in _JUNK_LOGGERS:
+            logging.getLogger(name).addFilter(self._junk_filter)
         loop = self.server._websock_server._background_event_loop  # noqa: SLF001 (no public hook)
         if loop is None:
             return
@@ -231,6 +237,8 @@ class Studio:
         """Close the server and every connection; wait for kit builds in flight (and stop
         the service's prefetcher if the studio made the service)."""
         self.server.stop()
+        for name in _JUNK_LOGGERS:
+            logging.getLogger(name).removeFilter(self._junk_filter)
         for s in list(self.sessions.values()):
             s.close(wait=True)
         if self._own_service:
