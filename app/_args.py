@@ -4,6 +4,7 @@ one-line usage error with exit code 2)."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 
 def positive_int(text: str) -> int:
@@ -23,3 +24,20 @@ def resolution(text: str) -> int:
     if not 8 <= v <= 256:
         raise argparse.ArgumentTypeError(f"resolution must be in [8, 256], got {v}")
     return v
+
+
+def task_name(text: str) -> str:
+    """A registered simulation task (rotate, pick). The registry is read only when a command
+    that takes ``--task`` parses it, so building the parser stays free of the simulator."""
+    from backend.simulation import task_names
+
+    names = task_names()
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"unknown task {text!r}; tasks: {', '.join(names)}")
+    return text
+
+
+def add_design_source(parser: argparse.ArgumentParser) -> None:
+    """The positional design file and ``--index`` that :func:`app._io.load_design` reads."""
+    parser.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
+    parser.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from app._args import add_design_source, task_name
 from app._errors import CliError
 from app._io import load_design, write_json
 
@@ -16,9 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fitness",
         help="fitness of a design on a task: screen (no learning, seconds), quick (PPO, minutes), full",
     )
-    f.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
-    f.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
-    f.add_argument("--task", required=True, help="task name (rotate, pick)")
+    add_design_source(f)
+    f.add_argument("--task", required=True, type=task_name, help="task name (rotate, pick)")
     f.add_argument("--tier", required=True, choices=TIER_CHOICES, help="fitness tier")
     f.add_argument("--seed", type=int, default=0, help="random seed (same seed, same result)")
     f.add_argument("--json", type=Path, default=None, help="also write the result as JSON here")
@@ -29,10 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _fitness(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from backend.simulation import TierUnavailableError, evaluate_fitness, task_names
+    from backend.simulation import TierUnavailableError, evaluate_fitness
 
-    if args.task not in task_names():
-        raise CliError(f"unknown task {args.task!r}; tasks: {', '.join(task_names())}")
     if args.json is not None and args.json.is_dir():
         raise CliError(f"--json {args.json} is a directory")
     design = load_design(args.design, args.index)

@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from app._args import positive_int
+from app._args import add_design_source, positive_int, task_name
 from app._errors import CliError
 from app._io import load_design
 
@@ -20,9 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "train",
         help="train a policy for a design on a task (checkpoint, metrics.csv, TensorBoard, fitness.json)",
     )
-    t.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
-    t.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
-    t.add_argument("--task", required=True, help="task name (rotate, pick)")
+    add_design_source(t)
+    t.add_argument("--task", required=True, type=task_name, help="task name (rotate, pick)")
     t.add_argument("--out", type=Path, required=True, help="run directory")
     t.add_argument(
         "--preset",
@@ -56,10 +55,8 @@ def _check_out(args: argparse.Namespace) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from backend.simulation import load, prepare, task_names
+    from backend.simulation import load, prepare
 
-    if args.task not in task_names():
-        raise CliError(f"unknown task {args.task!r}; tasks: {', '.join(task_names())}")
     _check_out(args)
     design = load_design(args.design, args.index)
 
