@@ -8,10 +8,15 @@ import signal
 import sqlite3
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from app._args import positive_int
 from app._errors import CliError
+
+if TYPE_CHECKING:
+    from backend.jobs import Job, JobStore
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -144,29 +149,27 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cancel(args: argparse.Namespace) -> int:
+def _change(args: argparse.Namespace, change: Callable[[JobStore, str], Job]) -> Job:
+    """``change(store, id)`` on an existing job; a state it does not allow is a one-line error."""
     from backend.jobs import JobConflict
 
     store = _open(args.store)
     _job(store, args.id)
     try:
-        job = store.cancel(args.id)
+        return change(store, args.id)
     except JobConflict as exc:
         raise CliError(str(exc)) from None
+
+
+def _cancel(args: argparse.Namespace) -> int:
+    job = _change(args, lambda store, job_id: store.cancel(job_id))
     what = "cancelled" if job.state == "cancelled" else "cancel requested (stops at its next checkpoint)"
     print(f"{job.id} {what}")
     return 0
 
 
 def _retry(args: argparse.Namespace) -> int:
-    from backend.jobs import JobConflict
-
-    store = _open(args.store)
-    _job(store, args.id)
-    try:
-        job = store.retry(args.id)
-    except JobConflict as exc:
-        raise CliError(str(exc)) from None
+    job = _change(args, lambda store, job_id: store.retry(job_id))
     print(f"{job.id} queued again (attempt {job.attempts + 1} resumes from its run directory)")
     return 0
 
