@@ -79,15 +79,21 @@ def _fit_stage(compiled: CompiledDesign, tier: str) -> Outcome | None:
     return rejected("motor_fit", float(close.sum() / n_joints), joints_fit=fit, joints=n_joints)
 
 
-def reach(design: Design, *, tier: str = "screen") -> Outcome:
-    """Total appendage length (m) of a body that compiles and whose motors all fit."""
+def _buildable(design: Design, tier: str) -> CompiledDesign | Outcome:
+    """The compiled body, or the first rejection on the way (compile, then motor fit)."""
     compiled, bad = _compile_stage(design)
     if bad is not None:
         return bad
     assert compiled is not None
     bad = _fit_stage(compiled, tier)
-    if bad is not None:
-        return bad
+    return compiled if bad is None else bad
+
+
+def reach(design: Design, *, tier: str = "screen") -> Outcome:
+    """Total appendage length (m) of a body that compiles and whose motors all fit."""
+    compiled = _buildable(design, tier)
+    if isinstance(compiled, Outcome):
+        return compiled
     length_m = design.appendage_length_m
     return Outcome(length_m, "ok", 1.0, {"appendage_length_m": length_m})
 
@@ -110,13 +116,9 @@ def topology_distance(topology: Sequence[int], target: Sequence[int]) -> int:
 
 def topology_reach(design: Design, *, target: Sequence[int], tier: str = "screen") -> Outcome:
     """Mean tip reach (m) of a buildable body, less the topology penalty against ``target``."""
-    compiled, bad = _compile_stage(design)
-    if bad is not None:
-        return bad
-    assert compiled is not None
-    bad = _fit_stage(compiled, tier)
-    if bad is not None:
-        return bad
+    compiled = _buildable(design, tier)
+    if isinstance(compiled, Outcome):
+        return compiled
     reach_m = float(tip_reach_m(compiled).mean())
     dist = topology_distance(design.topology, target)
     return Outcome(
