@@ -1,9 +1,10 @@
 """The studio's small gallery: sampled designs of every appendage count, shipped as
 ``gallery.json`` beside this module, so that a newcomer has bodies to start from.
 
-For each appendage count ``n`` there are two: ``a{n}-0`` is buildable (the fabrication
-stage accepts it, so its kit downloads), ``a{n}-1`` is valid with more joints (at least
-``2n``; the fit check rejects most of those, which is itself worth seeing).
+For each appendage count ``n`` there are two: ``a{n}-0`` has few joints and is buildable
+where a bounded search finds one (the fabrication stage accepts it, so its kit downloads;
+with fabrication's real hardware that is ``a1-0`` only, see :data:`BUILDABLE_DRAWS`),
+``a{n}-1`` is valid with more joints (at least ``2n``).
 
 With a genome model loaded, each entry's genome is the model's encoding of the design
 (what the studio slerps from); without one, the designs themselves are still shown.
@@ -61,13 +62,30 @@ def gallery_pair(n: int, *, seed: int = GALLERY_SEED) -> tuple[GalleryItem, Gall
     return buildable_entry(n, seed=seed), rich_entry(n, seed=seed)
 
 
+BUILDABLE_DRAWS = 150
+"""Designs of at most ``n + 1`` joints tried per appendage count for a buildable one.
+Fabrication's hardware (real servo case, frames, walled inserts, cable slots) accepts almost
+no sampled body beyond one joint (``docs/fabrication.md``: 0 of 300 valid designs pass its
+fit check), so the search is bounded and falls back to the first valid one."""
+
+
 def buildable_entry(n: int, *, seed: int = GALLERY_SEED) -> GalleryItem:
-    """``a{n}-0`` of :func:`gallery_pair` (stream ``[seed, n]``)."""
+    """``a{n}-0`` of :func:`gallery_pair` (stream ``[seed, n]``): the first of
+    :data:`BUILDABLE_DRAWS` draws with at most ``n + 1`` joints that is :func:`buildable`,
+    else the first of them that is valid (its kit is then rejected, with its reasons)."""
     rng = np.random.default_rng([seed, n])
-    while True:
+    fallback: Design | None = None
+    tried = 0
+    while tried < BUILDABLE_DRAWS or fallback is None:
         d = sample_design(rng, n_appendages=n)
-        if d.n_joints <= n + 1 and buildable(d):
+        if d.n_joints > n + 1:
+            continue
+        tried += 1
+        if tried <= BUILDABLE_DRAWS and buildable(d):
             return GalleryItem(id=f"a{n}-0", design=d)
+        if fallback is None and compile_design(d, resolution=VALIDITY_RESOLUTION).valid:
+            fallback = d
+    return GalleryItem(id=f"a{n}-0", design=fallback)
 
 
 def rich_entry(n: int, *, seed: int = GALLERY_SEED) -> GalleryItem:
