@@ -1,4 +1,5 @@
-"""Designs and the coarse kit config of the fabrication tests, built on ``tests.factories``."""
+"""Designs, the coarse kit config and the expected check order of the fabrication tests,
+built on ``tests.factories``."""
 
 from __future__ import annotations
 
@@ -28,6 +29,10 @@ COARSE = dataclasses.replace(
     PRESETS["preview"], pitch_m=0.003, sweep=SweepConfig(step_rad=float(np.deg2rad(15.0)))
 )
 """Test config: 3 mm lattice, 15° sweep steps (fast; the same code paths as ``print``)."""
+
+CHECK_NAMES = ["rest_overlap", "screw_access", "insert_walls", "cable_routes", "joint_sweep", "print_bed"]
+"""The kit's checks in the order ``build_kit`` runs them (written out by hand, not read from
+the code under test)."""
 
 
 def paper_hand() -> Design:

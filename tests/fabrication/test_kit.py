@@ -15,7 +15,7 @@ from backend.fabrication._hardware import (
     S102_MASS_KG,
     SERVO_MASS_KG,
 )
-from tests.fabrication._designs import COARSE, arm_design, segment
+from tests.fabrication._designs import CHECK_NAMES, COARSE, arm_design, segment
 
 EXPECTED_FILES = {
     "README.md",
@@ -173,14 +173,7 @@ def test_kit_json_bom_and_readme_describe_the_kit(two_joint_kit):
     kit = two_joint_kit
     doc = json.loads(kit.files["kit.json"])
     assert doc["rejected"] is False and doc["reasons"] == []
-    assert [c["name"] for c in doc["checks"]] == [
-        "rest_overlap",
-        "screw_access",
-        "insert_walls",
-        "cable_routes",
-        "joint_sweep",
-        "print_bed",
-    ]
+    assert [c["name"] for c in doc["checks"]] == CHECK_NAMES
     assert doc["units"]["stl"] == "mm" and doc["units"]["urdf"] == "m" and doc["units"]["angles"] == "rad"
     assert doc["config"]["pitch_m"] == pytest.approx(0.003)
     assert [j["name"] for j in doc["joints"]] == ["a0_s0", "a0_s1"]

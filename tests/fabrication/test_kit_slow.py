@@ -100,19 +100,12 @@ def test_sampled_kits_are_printable_and_simulate(tmp_path):
 
 @pytest.mark.slow
 def test_the_15_joint_hand_builds_with_every_check_passing():
-    from tests.fabrication._designs import COARSE, paper_hand
+    from tests.fabrication._designs import CHECK_NAMES, COARSE, paper_hand
 
     kit = build_kit(paper_hand(), config=COARSE)
     assert not kit.rejected, [r.message for r in kit.reasons[:5]]
     assert len(kit.mounts) == 15 and len(kit.parts) == 16
-    assert [c.name for c in kit.checks if c.passed] == [
-        "rest_overlap",
-        "screw_access",
-        "insert_walls",
-        "cable_routes",
-        "joint_sweep",
-        "print_bed",
-    ]
+    assert [c.name for c in kit.checks if c.passed] == CHECK_NAMES
     for j in kit.joints:
         assert j.lower_rad < 0 < j.upper_rad
         assert 0 <= min(j.lower_tick, j.upper_tick) < 2048 < max(j.lower_tick, j.upper_tick) <= 4095
