@@ -328,29 +328,25 @@ def build_scene(
         sensor_names.append(s.name)
     found_force = (1 << 0) | (1 << 1)  # mjtConDataField bits: found, force
     netforce = 3  # reduce="netforce"
-    for name in tips:
+
+    def add_net_contact(name: str, objtype: mujoco.mjtObj, a: str, b: str) -> None:
+        """The net contact force between ``a`` and ``b`` (found flag, then force)."""
         s = spec.add_sensor(
-            name=f"touch/{name}",
+            name=name,
             type=mujoco.mjtSensor.mjSENS_CONTACT,
-            objtype=mujoco.mjtObj.mjOBJ_BODY,
-            objname=name,
-            reftype=mujoco.mjtObj.mjOBJ_BODY,
-            refname="object",
+            objtype=objtype,
+            objname=a,
+            reftype=objtype,
+            refname=b,
             intprm=[found_force, netforce, 1],
         )
         sensor_names.append(s.name)
+
+    for name in tips:
+        add_net_contact(f"touch/{name}", mujoco.mjtObj.mjOBJ_BODY, name, "object")
     for i, a in enumerate(firsts):
-        for b in firsts[i + 1 :]:
-            s = spec.add_sensor(
-                name=f"self/{a}/{b}",
-                type=mujoco.mjtSensor.mjSENS_CONTACT,
-                objtype=mujoco.mjtObj.mjOBJ_XBODY,
-                objname=a,
-                reftype=mujoco.mjtObj.mjOBJ_XBODY,
-                refname=b,
-                intprm=[found_force, netforce, 1],
-            )
-            sensor_names.append(s.name)
+        for b in firsts[i + 1 :]:  # XBODY: the whole subtree, i.e. the appendage
+            add_net_contact(f"self/{a}/{b}", mujoco.mjtObj.mjOBJ_XBODY, a, b)
     model = spec.compile()
     jq = np.array([model.jnt_qposadr[model.actuator_trnid[i, 0]] for i in range(model.nu)], dtype=int)
     jd = np.array([model.jnt_dofadr[model.actuator_trnid[i, 0]] for i in range(model.nu)], dtype=int)
