@@ -19,6 +19,8 @@ back-EMF joint damping that caps the no-load speed.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from backend.fabrication._hardware import (
@@ -177,7 +179,7 @@ def robot_spec(
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     by_name = {ln.name: ln for ln in links}
     parent_of = {j.child: j for j in joints}
-    bodies = {}
+    bodies: dict[str, Any] = {}  # mujoco.MjsBody by link name (mujoco ships no type information)
     for ln in links:
         j = parent_of.get(ln.name)
         parent_body = spec.worldbody if j is None else bodies[j.parent]
