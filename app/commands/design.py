@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from app._args import positive_int, resolution
+from app._args import add_design_source, positive_int, resolution
 from app._errors import CliError
 from app._io import load_design, write_json
 from backend.compiler import compile_design, part_meshes
@@ -32,8 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_sample)
 
     c = sub.add_parser("compile", help="compile a design to voxels, kinematic graph and meshes")
-    c.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
-    c.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
+    add_design_source(c)
     c.add_argument("--resolution", type=resolution, default=128, help="voxels per side (default 128)")
     c.add_argument("--mesh-pitch-mm", type=float, default=4.0, help="lattice pitch of part meshes")
     c.add_argument("--out", type=Path, required=True, help="output directory")

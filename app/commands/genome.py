@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app._args import positive_int
+from app._args import add_design_source, positive_int
 from app._errors import CliError
 from app._io import load_design, write_json
 
@@ -63,8 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.set_defaults(func=_train)
 
     e = gs.add_parser("encode", help="print a design's genome (32 numbers, JSON)")
-    e.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
-    e.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
+    add_design_source(e)
     e.add_argument("--checkpoint", type=Path, default=None, help="model file or run directory")
     e.set_defaults(func=_encode)
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from app._args import add_design_source
 from app._errors import EXIT_REJECTED, CliError
 from app._io import load_design
 from backend.fabrication import PRESETS, build_kit
@@ -13,8 +14,7 @@ from backend.fabrication import PRESETS, build_kit
 
 def register(sub: argparse._SubParsersAction) -> None:
     k = sub.add_parser("kit", help="build a design's robot kit: parts/*.stl, robot.urdf, robot.xml, BOM")
-    k.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")
-    k.add_argument("--index", type=int, default=None, help="line of a .jsonl (0-based)")
+    add_design_source(k)
     dest = k.add_mutually_exclusive_group(required=True)
     dest.add_argument("--out", type=Path, help="write the kit as this .zip")
     dest.add_argument("--dir", type=Path, help="write the kit's files into this directory")
