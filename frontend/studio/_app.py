@@ -109,6 +109,10 @@ class _JunkFilter(logging.Filter):
         return True
 
 
+_GateHandle = viser.GuiMarkdownHandle | viser.GuiTextHandle | viser.GuiButtonHandle
+"""The handles of a tab's token form (removed once the token is given)."""
+
+
 def _token_field_js(label: str) -> str:
     """Make the token field a password field (Viser's text input has no such option)."""
     return (
@@ -129,7 +133,7 @@ class Studio:
         self.service = service or DesignService()
         self.sessions: dict[int, StudioSession] = {}
         self._lock = threading.Lock()
-        self._gates: dict[int, list[viser.GuiInputHandle]] = {}
+        self._gates: dict[int, list[_GateHandle]] = {}
         self.token_gate = TokenGate(self.config)
         self.dropped_messages = 0
         """Malformed or unexpected websocket messages dropped (logged as one line each)."""
@@ -183,7 +187,8 @@ class Studio:
         return self.server.get_port()
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        if self.config.token is None:
+        token = self.config.token
+        if token is None:
             self._admit(client)
             return
         # The page is public; the studio is not. Until the tab gives the token it has
@@ -203,7 +208,7 @@ class Studio:
                     "Too many tries", f"Try again in {wait:.0f} s.", color="red", auto_close_seconds=5.0
                 )
                 return
-            if hmac.compare_digest(field.value.encode(), self.config.token.encode()):
+            if hmac.compare_digest(field.value.encode(), token.encode()):
                 self.token_gate.forget(client.client_id)
                 for h in self._gates.pop(client.client_id, []):
                     h.remove()

@@ -200,6 +200,13 @@ class EvolvePanel:
         self._thread: threading.Thread | None = None
         self._drawn_key: tuple | None = None
 
+    @property
+    def jobs(self) -> JobStore:
+        """The job store; the tab's controls exist only with one (:meth:`build_gui`)."""
+        if self.store is None:
+            raise RuntimeError("the Evolve panel has no job store")
+        return self.store
+
     # ----- GUI ------------------------------------------------------------------------------
     def build_gui(self, gui: viser.GuiApi) -> None:
         if self.store is None:
@@ -232,10 +239,15 @@ class EvolvePanel:
             )
         for h in (self.objective, self.population):
             h.on_update(lambda _: self._describe_objective())
-        self.launch_button.on_click(lambda _: self.launch(self._form()))
-        self.educator_button.on_click(
-            lambda _: self.launch(dict(EDUCATOR, seed=int(self.seed.value), processes=1))
-        )
+
+        @self.launch_button.on_click
+        def _(_: viser.GuiEvent) -> None:
+            self.launch(self._form())
+
+        @self.educator_button.on_click
+        def _(_: viser.GuiEvent) -> None:
+            self.launch(dict(EDUCATOR, seed=int(self.seed.value), processes=1))
+
         with gui.add_folder("Runs"):
             self.run_pick = gui.add_dropdown("Run", ("(no runs yet)",))
             self.run_pick.on_update(lambda ev: self._pick(ev))
@@ -247,7 +259,11 @@ class EvolvePanel:
         self.curve = gui.add_plotly(curve_figure([], title=""), aspect=0.75, visible=False)
         self.stages = gui.add_plotly(stages_figure([]), aspect=0.55, visible=False)
         self.best_button = gui.add_button("Open the best so far", icon=viser.Icon.TROPHY, disabled=True)
-        self.best_button.on_click(lambda _: self.open_best())
+
+        @self.best_button.on_click
+        def _(_: viser.GuiEvent) -> None:
+            self.open_best()
+
         with gui.add_folder("Generations"):
             self.generation = gui.add_slider(
                 "Generation", min=1, max=2, step=1, initial_value=1, disabled=True
@@ -256,7 +272,11 @@ class EvolvePanel:
             self.ranked_md = gui.add_markdown("")
             self.rank = gui.add_dropdown("Body", ("–",))
             self.open_button = gui.add_button("Open in Inspect and Kit", icon=viser.Icon.EYE, disabled=True)
-            self.open_button.on_click(lambda _: self.open_ranked(self.rank.value))
+
+            @self.open_button.on_click
+            def _(_: viser.GuiEvent) -> None:
+                self.open_ranked(self.rank.value)
+
         with gui.add_folder("Best genome of each generation", expand_by_default=False):
             self.barcodes = gui.add_image(best_barcodes_image([]), format="png")
         self._describe_objective()
@@ -294,7 +314,7 @@ class EvolvePanel:
         from backend.evolution import _runs as runs
 
         try:
-            job = runs.launch(self.store, RunConfig(**fields))
+            job = runs.launch(self.jobs, RunConfig(**fields))
         except (ConfigError, TypeError, ValueError) as exc:
             self._notify("Cannot launch this run", str(exc))
             return None
@@ -316,7 +336,7 @@ class EvolvePanel:
         if self.selected is None:
             return None
         try:
-            return runs.find_run(self.store, self.selected)
+            return runs.find_run(self.jobs, self.selected)
         except LookupError:
             return None
 
@@ -328,14 +348,14 @@ class EvolvePanel:
             return
         try:
             if what == "Cancel":
-                self.store.cancel(job.id)
+                self.jobs.cancel(job.id)
             elif what == "Resume":
                 if job.state not in ("failed", "cancelled"):
                     self._notify("Nothing to resume", f"The run is {job.state}.")
                     return
-                self.store.retry(job.id)
+                self.jobs.retry(job.id)
             elif what == "Delete":
-                self.store.delete(job.id)
+                self.jobs.delete(job.id)
                 with self.lock:
                     self.selected = None
         except JobConflict as exc:
@@ -416,17 +436,17 @@ class EvolvePanel:
         from backend.evolution import _runs as runs
 
         views = {}
-        for job in self.store.list(kind="evolution.run", limit=50):
+        for job in self.jobs.list(kind="evolution.run", limit=50):
             try:
-                views[job.id] = RunView(job, runs.summary(self.store, job).to_dict(), [])
+                views[job.id] = RunView(job, runs.summary(self.jobs, job).to_dict(), [])
             except (OSError, ValueError, KeyError):
                 continue  # a run being set up or deleted right now
         with self.lock:
             self.runs = views
             if self.selected not in views:
                 live = [v for v in views.values() if v.job.state in ("running", "queued")]
-                self.selected = (live or list(views.values()) or [None])[0]
-                self.selected = None if self.selected is None else self.selected.id
+                first = live or list(views.values())
+                self.selected = first[0].id if first else None
             labels = {v.label(): v.id for v in views.values()}
             if labels != self._labels:
                 self._labels = labels
@@ -435,7 +455,7 @@ class EvolvePanel:
             if self.selected is not None:
                 want = next(k for k, v in labels.items() if v == self.selected)
                 if self.run_pick.value != want:
-                    self.run_pick.value = want
+                    self.run_pick.value = want  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
         self.refresh_run()
 
     def refresh_run(self) -> None:
@@ -484,7 +504,7 @@ class EvolvePanel:
             self.generation.max = max(g, 2)
             self.generation.disabled = g == 0
             if g and (self.generation.value > g or self.generation.value == max(g - 1, 1) or g == 1):
-                self.generation.value = g
+                self.generation.value = g  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
             genomes = []
             for s in stats:
                 top = runs.evaluations(job, generation=s.generation, limit=1, order="fitness")
@@ -515,12 +535,12 @@ class EvolvePanel:
         self.open_button.disabled = not labels
 
     def _poll(self) -> None:
-        after = self.store.last_event_id()
+        after = self.jobs.last_event_id()
         last_runs = 0.0
         self.refresh_runs()
         while not self._stop.is_set():
             try:
-                events = self.store.wait_events(after, timeout_s=POLL_S, job_id=self.selected)
+                events = self.jobs.wait_events(after, timeout_s=POLL_S, job_id=self.selected)
                 if events:
                     after = events[-1].id
                 if time.monotonic() - last_runs > RUNS_EVERY_S or any(e.type == "state" for e in events):

@@ -100,7 +100,11 @@ class KitView:
             else f"**No fabrication stage.** {service.fabrication_detail}"
         )
         self.build_button = gui.add_button("Build kit", icon=viser.Icon.TOOL, disabled=not has)
-        self.build_button.on_click(lambda _: self.start_build())
+
+        @self.build_button.on_click
+        def _(_: viser.GuiEvent) -> None:
+            self.start_build()
+
         self.progress = gui.add_progress_bar(0.0, visible=False)
         self.download_kit = gui.add_button("Download kit (.zip)", icon=viser.Icon.DOWNLOAD, disabled=not has)
         self.download_kit.on_click(self._on_download_kit)
@@ -266,7 +270,7 @@ class KitView:
         if design is None or self._build_thread is not None:
             return False
         self._building = design
-        self.progress.value = 0.0
+        self.progress.value = 0.0  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
         self.progress.visible = True
         self.build_button.disabled = True
         self.status.content = "Building the kit…"
@@ -278,7 +282,7 @@ class KitView:
 
     def _build(self, design: Design, then: Callable[[Any], None] | None) -> None:
         def progress(stage: str, fraction: float) -> None:
-            self.progress.value = round(100.0 * fraction, 1)
+            self.progress.value = round(100.0 * fraction, 1)  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
             self.status.content = f"Building the kit: {stage} ({100 * fraction:.0f} %)"
 
         kit = None

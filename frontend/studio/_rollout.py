@@ -89,7 +89,7 @@ class RolloutView:
                     f"{ROLLOUT_NODE}/b{b}/g{g}",
                     np.asarray(mesh[0], dtype=np.float32),
                     np.asarray(mesh[1], dtype=np.uint32),
-                    color=tuple(int(255 * c) for c in rgba[:3]),
+                    color=(int(255 * rgba[0]), int(255 * rgba[1]), int(255 * rgba[2])),
                     opacity=None if rgba[3] >= 1.0 else float(rgba[3]),
                     position=tuple(m.geom_pos[g]),
                     wxyz=tuple(m.geom_quat[g]),

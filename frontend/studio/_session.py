@@ -37,6 +37,8 @@ from frontend.studio._rollout import RolloutView, kit_with_policy_zip, trained_p
 from frontend.studio._worker import LatestWorker
 
 if TYPE_CHECKING:
+    from viser._messages import LiteralColor
+
     from frontend.studio._app import Studio
 
 
@@ -124,6 +126,13 @@ class StudioSession:
             first = self.service.gallery()[0]
             self.worker.submit(lambda: self.show_design(first.design, source=f"Gallery design {first.id}"))
 
+    @property
+    def walk(self) -> Explorer:
+        """The genome walk; its controls are disabled or hidden without a genome model."""
+        if self.explorer is None:
+            raise RuntimeError(f"no genome model, so no genome walk: {self.genome_note}")
+        return self.explorer
+
     # ----- GUI ------------------------------------------------------------------------------
     def _build_gui(self) -> None:
         gui = self.client.gui
@@ -207,7 +216,11 @@ class StudioSession:
                 "*Policies trained on the design on show (`morpho train`, or a run's training tier).*"
             )
             self.policy_find = gui.add_button("Find trained policies", icon=viser.Icon.SEARCH)
-            self.policy_find.on_click(lambda _: self.find_policies())
+
+            @self.policy_find.on_click
+            def _(_: viser.GuiEvent) -> None:
+                self.find_policies()
+
             self.policy_pick = gui.add_dropdown("Policy", ("–",))
             self.policy_buttons = gui.add_button_group("Rollout", ("Play", "Stop"))
             self.policy_buttons.on_click(lambda _: self._on_rollout(self.policy_buttons.value))
@@ -297,7 +310,7 @@ class StudioSession:
 
     def _on_random(self, _: viser.GuiEvent) -> None:
         with self.lock:
-            self.explorer.start_from(self.service.random_genome(self.rng))
+            self.walk.start_from(self.service.random_genome(self.rng))
         self._after_step()
 
     def _on_sample(self, _: viser.GuiEvent) -> None:
@@ -330,9 +343,9 @@ class StudioSession:
         if self._ui(ev):
             with self.lock:
                 if pad:
-                    self.explorer.set_pad(self.u_slider.value, self.v_slider.value)
+                    self.walk.set_pad(self.u_slider.value, self.v_slider.value)
                 else:
-                    self.explorer.set_t(self.t_slider.value)
+                    self.walk.set_t(self.t_slider.value)
             self.worker.submit(self.refresh_genome)
             self.prefetch_track()
 
@@ -349,20 +362,20 @@ class StudioSession:
             if self.z is None:
                 self._notify("No genome on show", "Open a design with a genome model loaded first.")
                 return
-            self.explorer.set_corner(self.corner_buttons.value, self.z)
+            self.walk.set_corner(self.corner_buttons.value, self.z)
         self._after_step()
 
     def _on_reroll(self, _: viser.GuiEvent) -> None:
         names = {"B": ("B",), "C and D": ("C", "D"), "all": ("A", "B", "C", "D")}[self.reroll.value]
         with self.lock:
-            self.explorer.randomise(*names)
+            self.walk.randomise(*names)
         self._after_step()
 
     def _on_nudge(self, _: viser.GuiEvent) -> None:
         dim = int(self.nudge_dim.value) if self.nudge_dir.value == "one dimension" else None
         with self.lock:
             try:
-                self.explorer.nudge(float(self.nudge_angle.value), dim=dim)
+                self.walk.nudge(float(self.nudge_angle.value), dim=dim)
             except ValueError as exc:
                 self._notify("Cannot nudge", str(exc))
                 return
@@ -370,7 +383,7 @@ class StudioSession:
 
     def _on_back(self, _: viser.GuiEvent) -> None:
         with self.lock:
-            self.explorer.back()
+            self.walk.back()
         self._after_step()
 
     def _on_use_genome(self, _: viser.GuiEvent) -> None:
@@ -385,7 +398,7 @@ class StudioSession:
             self._notify("Not a genome", msg or str(exc))
             return
         with self.lock:
-            self.explorer.start_from(z)
+            self.walk.start_from(z)
         if raw is not None and raw.shape == z.shape:
             with np.errstate(over="ignore"):
                 length = float(np.linalg.norm(raw / np.abs(raw).max()) * np.abs(raw).max())
@@ -401,13 +414,13 @@ class StudioSession:
     def set_t(self, t: float) -> None:
         """Move the slerp slider to ``t`` and redraw (asynchronously)."""
         with self.lock:
-            self.explorer.set_t(t)
+            self.walk.set_t(t)
         self.worker.submit(self.refresh_genome)
 
     def set_pad(self, u: float, v: float) -> None:
         """Move the pad to ``(u, v)`` and redraw (asynchronously)."""
         with self.lock:
-            self.explorer.set_pad(u, v)
+            self.walk.set_pad(u, v)
         self.worker.submit(self.refresh_genome)
 
     def _after_step(self) -> None:
@@ -421,17 +434,18 @@ class StudioSession:
         if self.explorer is not None:
             with self.lock:
                 track = self.explorer.track()
-            self.service.prefetch(track, owner=self)
+            self.service.prefetch(np.asarray(track), owner=self)
 
     def _sync_walk_gui(self) -> None:
-        s = self.explorer.state
+        walk = self.walk
+        s = walk.state
         with self.client.atomic():
-            self.mode.value = "pad A B C D" if s.mode == "pad" else "slerp A→B"
-            self.t_slider.value = s.t
-            self.u_slider.value = s.u
-            self.v_slider.value = s.v
-            self.back_button.disabled = not self.explorer.history
-            self.back_button.label = f"Back ({len(self.explorer.history)})"
+            self.mode.value = "pad A B C D" if s.mode == "pad" else "slerp A→B"  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
+            self.t_slider.value = s.t  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
+            self.u_slider.value = s.u  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
+            self.v_slider.value = s.v  # type: ignore[misc]  # viser 1.1.1 value setter, unseen by mypy
+            self.back_button.disabled = not walk.history
+            self.back_button.label = f"Back ({len(walk.history)})"
 
     def refresh_genome(self) -> None:
         """Decode the genome the walk is at and show its body (runs in the worker).
@@ -442,15 +456,15 @@ class StudioSession:
         """
         t0 = time.perf_counter()
         with self.lock:
-            z = self.explorer.z
-            where = self.explorer.where()
-            mode = self.explorer.state.mode
-            anchor = self.explorer.at_anchor
+            z = self.walk.z
+            where = self.walk.where()
+            mode = self.walk.state.mode
+            anchor = self.walk.at_anchor
         if anchor is not None:
             self._show(anchor, z=z, source=f"The opened design itself, at corner A ({where})", t_decode=0.0)
             return
         with self.lock:
-            near = [] if self.service.cached_decode(z) is not None else self.explorer.neighbours()
+            near = [] if self.service.cached_decode(z) is not None else self.walk.neighbours()
         for words, zn in near:
             d = self.service.cached_decode(zn)
             if d is not None and d != self.design and self.service.cached_view(d) is not None:
@@ -566,7 +580,7 @@ class StudioSession:
         k = (id(handle), attr)
         old = self._gui_values.get(k, _UNSET)
         if isinstance(key, np.ndarray) or isinstance(old, np.ndarray):
-            same = isinstance(old, np.ndarray) and np.array_equal(old, key)
+            same = isinstance(old, np.ndarray) and np.array_equal(old, np.asarray(key))
         else:
             same = old == key
         if old is not _UNSET and same:
@@ -634,11 +648,11 @@ class StudioSession:
         title = "The studio server restarted" if reconnected else "Restored from the page address"
         if state is not None and design is None:
             with self.lock:
-                self.explorer.state = state
+                self.walk.state = state
                 if state.mode == "slerp":
-                    self.explorer.set_t(state.t)
+                    self.walk.set_t(state.t)
                 else:
-                    self.explorer.set_pad(state.u, state.v)
+                    self.walk.set_pad(state.u, state.v)
             self._after_step()
         elif design is not None:
             self.worker.submit(lambda: self.show_design(design, source="The design this tab showed"))
@@ -695,7 +709,7 @@ class StudioSession:
             self._overlays["graph"] = draw_graph(self.client.scene, view.graph)
 
     # ----- messages ----------------------------------------------------------------------
-    def _notify(self, title: str, body: str, *, color: str = "red") -> None:
+    def _notify(self, title: str, body: str, *, color: LiteralColor = "red") -> None:
         self.client.add_notification(title, body, auto_close_seconds=8.0, color=color)
 
     def _report_error(self, exc: BaseException) -> None:

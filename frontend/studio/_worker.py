@@ -46,7 +46,9 @@ class LatestWorker:
                 self._cv.wait_for(lambda: self._job is not None or self._closed)
                 if self._closed:
                     return
-                job, self._job, self._busy = self._job, None, True
+                job = self._job
+                assert job is not None  # wait_for's condition: a job, or closed
+                self._job, self._busy = None, True
             try:
                 job()
             except Exception as exc:  # reported to the person, the worker lives on
