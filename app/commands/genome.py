@@ -300,12 +300,12 @@ def _eval(args: argparse.Namespace) -> int:
         from backend.design import sample_designs
 
         designs = list(sample_designs(decoded.n_designs, seed=args.design_seed))
-        res = evaluate_decoded(model, designs, config=decoded, log=lambda m: print(m, file=sys.stderr))
-        res["design_seed"] = args.design_seed
-        res["model"] = model.source
+        result = evaluate_decoded(model, designs, config=decoded, log=lambda m: print(m, file=sys.stderr))
+        result["design_seed"] = args.design_seed
+        result["model"] = model.source
         if args.json is not None:
-            write_json(args.json, res)
-        print(format_decoded_table(res))
+            write_json(args.json, result)
+        print(format_decoded_table(result))
         return 0
     root = _data_dir(args.data, model.config.data.resolution)
     try:

@@ -111,7 +111,8 @@ def build_records(designs: Sequence[Design], *, resolution: int, oversample: int
 
 def _save_atomic(path: Path, arrays: dict[str, np.ndarray]) -> None:
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
+    # allow_pickle named (its default) so the type checker does not match the arrays to it.
+    np.savez(tmp, allow_pickle=True, **arrays)
     os.replace(tmp, path)
 
 

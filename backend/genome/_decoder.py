@@ -15,7 +15,9 @@ recomputation.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import torch
 import torch.nn.functional as F  # noqa: N812 (the torch convention)
@@ -109,9 +111,14 @@ class Decoder(nn.Module):
         nn.init.normal_(self.pos.weight, std=0.02)
         nn.init.normal_(self.tok.weight, std=0.02)
 
+    @property
+    def blocks(self) -> Sequence[DecoderLayer]:
+        """``layers`` typed as :class:`DecoderLayer` items (a ``ModuleList`` types them ``nn.Module``)."""
+        return cast("Sequence[DecoderLayer]", self.layers)
+
     def _memory(self, z: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
         mem = self.memory(z).view(z.shape[0], self.cfg.memory, self.cfg.width)
-        return [layer.memory_kv(mem) for layer in self.layers]
+        return [layer.memory_kv(mem) for layer in self.blocks]
 
     def forward(self, z: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
         """z (B, latent), tokens (B, T) int64 (inputs: BOS first) → logits (B, T, V)."""
@@ -142,7 +149,7 @@ class Decoder(nn.Module):
         if t >= MAX_LEN:
             raise ValueError(f"cache is full ({MAX_LEN} positions)")
         x = (self.tok(token) + self.pos.weight[t]).unsqueeze(1)
-        for i, layer in enumerate(self.layers):
+        for i, layer in enumerate(self.blocks):
             x = layer.step(x, cache.k[i], cache.v[i], t, cache.mem_k[i], cache.mem_v[i])
         cache.length = t + 1
         return self.head(self.ln(x))[:, 0]

@@ -297,17 +297,19 @@ def evaluate(
             _decoded(model, z[:nf], geometric=False, plan_topology=True),
             _decoded(model, z[:nf], geometric=True, plan_topology=True),
         )
+        plan_accuracy = float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)]))
+        planned_shares, alone_shares = _shares(planned_rows), _shares(rows, slice(nf))
         head = {
-            "plan_accuracy": float(np.mean([p == d.topology for p, d in zip(planned, designs, strict=True)])),
+            "plan_accuracy": plan_accuracy,
             "n": nf,
-            "planned": _shares(planned_rows),
-            "decoder_alone": _shares(rows, slice(nf)),
+            "planned": planned_shares,
+            "decoder_alone": alone_shares,
         }
         timings["topology_head_s"] = time.perf_counter() - t
         say(
-            f"topology head: plan right for {head['plan_accuracy']:.3f}; first {nf}, same topology "
-            f"planned {head['planned']['topology_accuracy_reconstruction']:.3f}, "
-            f"decoder alone {head['decoder_alone']['topology_accuracy_reconstruction']:.3f}"
+            f"topology head: plan right for {plan_accuracy:.3f}; first {nf}, same topology "
+            f"planned {planned_shares['topology_accuracy_reconstruction']:.3f}, "
+            f"decoder alone {alone_shares['topology_accuracy_reconstruction']:.3f}"
         )
 
     best = None
@@ -410,7 +412,8 @@ def format_table(metrics: dict, details: dict | None = None) -> str:
     if details and "edit_rho_std" in details:
         cells[5] = f"{metrics['edit_rho']:.2f} ± {details['edit_rho_std']:.2f}"
     lines.append("| this model | " + " | ".join(cells) + " |")
-    split = (details or {}).get("by_original_validity")
+    details = details or {}
+    split = details.get("by_original_validity")
     if split:
         key = "valid_same_topology_geometric_masking"
         lines.append(
@@ -422,7 +425,7 @@ def format_table(metrics: dict, details: dict | None = None) -> str:
             )
             + "."
         )
-    head_details = (details or {}).get("topology_head")
+    head_details = details.get("topology_head")
     if head_details:
         lines.append(
             f"\nTopology head: plan = true topology for {head_details['plan_accuracy']:.2f} of test designs. "

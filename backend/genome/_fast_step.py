@@ -11,14 +11,34 @@ are compared with the torch decoder's token for token in ``tests/genome/test_fas
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import numpy as np
 from scipy.special import erf
 
 from backend.genome._decoder import Decoder
 from backend.genome._tokens import MAX_LEN
 
+_Affine = tuple[np.ndarray, np.ndarray]
+"""(W (in, out), b (out,)) float32: x @ W + b."""
 
-def _w(linear) -> tuple[np.ndarray, np.ndarray]:
+
+class _LayerWeights(TypedDict):
+    """One decoder layer's folded float32 weights (see :meth:`FastStepper.__init__`)."""
+
+    eps: tuple[np.float32, ...]
+    qkv: _Affine
+    proj: _Affine
+    ln2: tuple[np.ndarray, np.ndarray]
+    """LN2's (weight, bias), folded into q_mem in :meth:`FastStepper.start`."""
+    q_mem: _Affine
+    kv_mem: _Affine
+    proj_mem: _Affine
+    ff1: _Affine
+    ff2: _Affine
+
+
+def _w(linear) -> _Affine:
     """A torch Linear → (W.T contiguous (in, out), bias (out,)) float32."""
     return (
         np.ascontiguousarray(linear.weight.detach().float().numpy().T),
@@ -39,7 +59,7 @@ def _norm(x: np.ndarray, eps: np.float32) -> np.ndarray:
     return xc / np.sqrt(var + eps)
 
 
-def _fold(norm, linear) -> tuple[np.ndarray, np.ndarray]:
+def _fold(norm, linear) -> _Affine:
     """LN(x) W + c = n(x) (diag(w) W) + (b W + c): a LayerNorm's affine into the next Linear."""
     w, b = norm.weight.detach().float().numpy(), norm.bias.detach().float().numpy()
     W, c = _w(linear)
@@ -62,8 +82,8 @@ class FastStepper:
         self.mem_w = _w(decoder.memory)
         self.tok = decoder.tok.weight.detach().float().numpy().copy()
         self.pos = decoder.pos.weight.detach().float().numpy().copy()
-        self.layers = []
-        for layer in decoder.layers:
+        self.layers: list[_LayerWeights] = []
+        for layer in decoder.blocks:
             wqkv, bqkv = _fold(layer.ln1, layer.qkv)
             # The attention's 1/√dh goes into the query columns.
             wqkv[:, : self.d] *= self.scale

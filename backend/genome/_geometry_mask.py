@@ -229,7 +229,7 @@ def spoke_tips(
     return tip, np.stack([d, side, face], axis=-1)
 
 
-def _bend_matrices(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+def _bend_matrices(yaw: np.ndarray | np.floating, pitch: np.ndarray | np.floating) -> np.ndarray:
     """Rz(yaw) · Ry(−pitch), shape (..., 3, 3)."""
     cy, sy, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
     z = np.zeros_like(cy)

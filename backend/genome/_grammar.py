@@ -192,6 +192,7 @@ class GrammarBatch:
         t = t.astype(np.int64)
         self.allowed()
         m = self._mask
+        assert m is not None  # allowed() has just computed it
         inside = (t >= 0) & (t < VOCAB_SIZE)
         ok = inside & m[np.arange(self.batch_size), np.where(inside, t, 0)]
         if not ok.all():

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import torch
@@ -225,7 +225,8 @@ class GenomeModel:
         a = self._genome_rows(z)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         if not greedy and gen is None:
-            gen = torch.Generator().manual_seed(int(np.random.SeedSequence().entropy % 2**63))
+            # An entropy drawn from the OS is an int (the stub's union covers entropies given in).
+            gen = torch.Generator().manual_seed(int(cast(int, np.random.SeedSequence().entropy) % 2**63))
         zt = torch.from_numpy(a.astype(np.float32))
         head = self.net.topology_head  # rows are checked and normalised: plan them directly
         parts = []

@@ -120,6 +120,12 @@ class TopologyHead(nn.Module):
 class GenomeNet(nn.Module):
     """Encoder + latent head + decoder, configured by a :class:`GenomeConfig`."""
 
+    # Buffers (register_buffer), declared so they type as tensors rather than ``Tensor | Module``.
+    pos_mask: torch.Tensor
+    """(MAX_LEN, VOCAB) bool: :func:`position_mask`."""
+    structure: torch.Tensor
+    """(MAX_LEN,) bool: :func:`structure_positions`."""
+
     def __init__(self, cfg: GenomeConfig) -> None:
         super().__init__()
         self.cfg = cfg
@@ -179,7 +185,7 @@ class GenomeNet(nn.Module):
             # The augmented copy (its counts changed by any segment removal) is a second,
             # free sample of the same task.
             topo, topo_acc = self.topology_head.loss(z, batch.counts)
-            if copy is not None:
+            if copy is not None and z2 is not None:  # set together
                 topo2, _ = self.topology_head.loss(z2, copy.counts)
                 topo = 0.5 * (topo + topo2)
         # Sort by length and split so each chunk pads only to its own longest sequence.

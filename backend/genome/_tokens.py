@@ -32,6 +32,7 @@ the grammar (a control position also admits EOS once the design is complete).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -214,7 +215,10 @@ def tokens_to_design(tokens: Sequence[int] | np.ndarray) -> Design:
         raise TokenError(f"position 0: expected BOS ({BOS}), got {seq[0] if seq else 'nothing'}")
     if len(seq) < SEGMENTS_START:
         raise TokenError(f"position {len(seq)}: sequence ends inside the root (needs {N_ROOT_PARAMS} tokens)")
-    root = [_decode_value(s, seq[ROOT_START + i], ROOT_START + i) for i, s in enumerate(_ROOT_SPECS)]
+    # Values are float or str by each spec's kind: typed Any, the dataclasses check each field.
+    root: list[Any] = [
+        _decode_value(s, seq[ROOT_START + i], ROOT_START + i) for i, s in enumerate(_ROOT_SPECS)
+    ]
     hub = Hub(**{s.name: root[i] for i, s in enumerate(HUB_PARAMS)})
     n_hub = len(HUB_PARAMS)
     spokes = tuple(
@@ -257,7 +261,7 @@ def tokens_to_design(tokens: Sequence[int] | np.ndarray) -> Design:
             )
         if pos + SEGMENT_STRIDE > len(seq):
             raise TokenError(f"position {len(seq)}: sequence ends inside a segment")
-        values = {
+        values: dict[str, Any] = {
             s.name: _decode_value(s, seq[pos + 1 + j], pos + 1 + j) for j, s in enumerate(SEGMENT_PARAMS)
         }
         chains[-1].append(Segment(**values))
