@@ -9,7 +9,7 @@ STAMP   := $(VENV)/.installed
 WHEELS  := $(wildcard /opt/wheels)
 PIPOPTS := $(if $(WHEELS),--find-links $(WHEELS),)
 
-.PHONY: install studio test test-slow test-browser browser lint typecheck bench-compile bench-genome bench-jobs bench-kit bench-studio bench-sim
+.PHONY: install studio test test-slow test-browser browser lint typecheck bench-compile bench-genome bench-jobs bench-kit bench-studio bench-evolve bench-sim
 
 install: $(STAMP)
 
@@ -57,6 +57,9 @@ bench-studio: install
 # designs (tens of minutes on two cores; benchmarks/bench_sim.py --help for the options).
 bench-sim: install
 	$(BIN)/python benchmarks/bench_sim.py
+
+bench-evolve: install
+	$(BIN)/python benchmarks/bench_evolve.py
 
 browser:
 	scripts/install-browser.sh
