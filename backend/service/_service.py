@@ -316,6 +316,11 @@ class DesignService:
             raise FabricationUnavailableError("No job store was given; kit jobs are off.")
         return self.jobs
 
+    @property
+    def runs_worker(self) -> bool:
+        """Whether this engine runs an in-process worker for its store's jobs."""
+        return self._worker is not None
+
     def start_worker(self) -> Worker:
         """Run the store's jobs in this process (threads; CPU jobs capped store-wide at
         :attr:`ServiceConfig.max_cpu_jobs`). Kit builds it runs land in :meth:`kit`'s cache."""

@@ -287,7 +287,14 @@ class KitView:
 
         kit = None
         try:
-            kit = self.session.service.kit(design, progress=progress)
+            # Through the one job queue when this studio runs a worker (the build waits its
+            # turn behind other CPU jobs, shows in /api/jobs and survives a restart); an
+            # engine without one builds in place rather than queue a job nobody runs.
+            service = self.session.service
+            if service.runs_worker:
+                kit = service.kit_via_job(design, progress=progress)
+            else:
+                kit = service.kit(design, progress=progress)
         except FabricationUnavailableError as exc:
             self.status.content = f"**No fabrication stage.** {exc}"
         except Exception as exc:  # shown to the person; the studio lives on

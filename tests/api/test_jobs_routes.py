@@ -234,3 +234,12 @@ def test_the_studio_kit_call_goes_through_the_queue(served):
     threading.Thread(target=cancel_soon).start()
     with pytest.raises(RuntimeError, match=r"kit job [0-9a-f]{32} cancelled"):
         service.kit_via_job(ONE)
+
+
+def test_runs_worker_says_whether_the_studio_s_kit_button_can_queue(served):
+    # The studio's kit button queues a kit.build job only while the engine runs a worker;
+    # without one it builds in place instead of waiting on a job nobody runs.
+    _, service, _ = served
+    assert service.runs_worker
+    service.stop_worker()
+    assert not service.runs_worker
