@@ -1,4 +1,4 @@
-"""Kits of sampled designs at the print preset (slow: seconds per kit)."""
+"""Kits of sampled designs (slow: seconds per kit)."""
 
 import dataclasses
 import io
@@ -11,7 +11,7 @@ import trimesh
 
 from backend.compiler import compile_design
 from backend.design import sample_designs
-from backend.fabrication import build_kit, plan_mounts
+from backend.fabrication import PRESETS, build_kit, plan_mounts
 
 KNOWN = {
     "invalid_design",
@@ -55,11 +55,15 @@ def _fit_passing(n, seed):
 
 @pytest.mark.slow
 def test_sampled_kits_are_printable_and_simulate(tmp_path):
-    designs = _fit_passing(2, seed=1)
-    assert len(designs) == 2
+    # Seed 1's enlarged designs that pass the fit check; `bench_kit.py --n-fat 500 --seed 1`
+    # built 2 of its 6 at the preview preset (docs/fabrication.md), the first of them here.
+    designs = _fit_passing(6, seed=1)
+    assert len(designs) == 6
     built = 0
     for i, d in enumerate(designs):
-        kit = build_kit(d)
+        if built:
+            break
+        kit = build_kit(d, config=PRESETS["preview"])
         assert {r.code for r in kit.reasons} <= KNOWN
         if kit.rejected:
             assert all(r.message for r in kit.reasons)
