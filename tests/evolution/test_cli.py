@@ -8,6 +8,8 @@ import json
 import pytest
 
 from app.cli import main
+from app.commands.evolve import EXPORT_COLUMNS
+from backend.evolution._store import Evaluation
 
 
 @pytest.fixture(autouse=True)
@@ -76,9 +78,10 @@ def test_evolve_show_export_end_to_end(tmp_path, capsys) -> None:
     assert d["state"] == "done" and len(d["generation_stats"]) == 2 and d["best"]["design"]["hub"]
     assert main(["runs", "export", str(out), "--out", str(tmp_path / "x" / "e.csv")]) == 0
     rows = list(csv.DictReader((tmp_path / "x" / "e.csv").open()))
-    assert len(rows) == 6 and {"generation", "index", "genome", "fitness", "stage", "tier", "seconds"} <= set(
-        rows[0]
-    )
+    # the header is the chosen export columns, in order, each a stored evaluation's field
+    assert len(rows) == 6 and tuple(rows[0]) == EXPORT_COLUMNS
+    assert set(EXPORT_COLUMNS) <= Evaluation.__dataclass_fields__.keys()
+    assert all(r["genome"] == "" and r["fitness"] != "" for r in rows)  # the sampler has no genome
     assert [(r["generation"], r["index"]) for r in rows] == [
         (str(g), str(i)) for g in (0, 1) for i in range(3)
     ]
