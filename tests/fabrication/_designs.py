@@ -41,30 +41,10 @@ def paper_hand() -> Design:
     paper's 4.5 cm segments cannot hold two servos with the modelled frames: a hinge frame's
     inserts end 26 mm past its joint, the next servo's frame inserts start 34 mm before its
     own, so in-line servos need 60 mm.)"""
-    from backend.design import Hub, Spoke
-
     az = np.linspace(-np.pi, np.pi, 6)[:-1] + 0.3
-    spokes = tuple(
-        Spoke(
-            azimuth_rad=float(a),
-            activation=1.0,
-            elevation=0.3,
-            radius_m=0.03,
-            length_m=0.08,
-            web_radius=1.0,
-            web_reach=0.7,
-        )
+    spokes = [
+        factories.spoke(float(a), activation=1.0, elevation=0.3, radius_m=0.03, web_radius=1.0, web_reach=0.7)
         for a in az
-    )
-    arms = tuple(
-        tuple(
-            segment(
-                length_m=0.06, width_m=0.04, depth_m=0.04, hinge_axis="lateral" if k % 2 == 0 else "normal"
-            )
-            for k in range(3)
-        )
-        for _ in range(5)
-    )
-    return Design(
-        hub=Hub(aspect=1.0, ring_fraction=0.5, radius_m=0.05, infill=4.0), spokes=spokes, appendages=arms
-    )
+    ]
+    arms = [[segment(hinge_axis="lateral" if k % 2 == 0 else "normal") for k in range(3)] for _ in range(5)]
+    return factories.design(arms, spokes=spokes, ring_fraction=0.5, radius_m=0.05, infill=4.0)
