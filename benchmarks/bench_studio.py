@@ -104,11 +104,29 @@ def bench_api(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch:
     return out
 
 
+def _open_session(studio, ctx, a: np.ndarray, b: np.ndarray, *, t: float):
+    """Open the studio in a new tab of ``ctx``, wait for its session's first update, and
+    put corners A and B at ``a`` and ``b`` with the slider at ``t``; the page and session."""
+    from dataclasses import replace
+
+    page = ctx.new_page()
+    page.goto(f"http://127.0.0.1:{studio.port}/")
+    while not studio.sessions:
+        time.sleep(0.01)
+    s = next(iter(studio.sessions.values()))
+    while s.updates < 1:
+        time.sleep(0.01)
+    with s.lock:
+        c = s.explorer.state.corners.copy()
+        c[0], c[1] = a, b
+        s.explorer.state = replace(s.explorer.state, corners=c, t=t)
+    return page, s
+
+
 def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefetch: bool):
     """A real tab (headless Chromium) is connected; the slider is moved through the
     session's own entry point and each step is timed until its body has been drawn."""
     import tempfile
-    from dataclasses import replace
 
     from playwright.sync_api import sync_playwright
 
@@ -120,17 +138,7 @@ def bench_studio(model, a: np.ndarray, b: np.ndarray, ts: list[float], *, prefet
         ctx = pw.chromium.launch_persistent_context(
             profile, executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True
         )
-        page = ctx.new_page()
-        page.goto(f"http://127.0.0.1:{studio.port}/")
-        while not studio.sessions:
-            time.sleep(0.01)
-        s = next(iter(studio.sessions.values()))
-        while s.updates < 1:
-            time.sleep(0.01)
-        with s.lock:
-            c = s.explorer.state.corners.copy()
-            c[0], c[1] = a, b
-            s.explorer.state = replace(s.explorer.state, corners=c, t=ts[0])
+        _, s = _open_session(studio, ctx, a, b, t=ts[0])
         track_s = 0.0
         if prefetch:
             t0 = time.perf_counter()
@@ -187,7 +195,6 @@ def bench_browser(model, a: np.ndarray, b: np.ndarray, *, steps: int, drag_moves
     drag is ``drag_moves`` key presses ``drag_ms`` apart.
     """
     import tempfile
-    from dataclasses import replace
 
     from playwright.sync_api import sync_playwright
 
@@ -206,13 +213,7 @@ def bench_browser(model, a: np.ndarray, b: np.ndarray, *, steps: int, drag_moves
             viewport={"width": 1400, "height": 900},
         )
         ctx.add_init_script(PIXEL_PROBE_JS)
-        page = ctx.new_page()
-        page.goto(f"http://127.0.0.1:{studio.port}/")
-        while not studio.sessions:
-            time.sleep(0.01)
-        s = next(iter(studio.sessions.values()))
-        while s.updates < 1:
-            time.sleep(0.01)
+        page, s = _open_session(studio, ctx, a, b, t=0.0)
         show = s._show
 
         def logged(design, **kw):
@@ -220,10 +221,6 @@ def bench_browser(model, a: np.ndarray, b: np.ndarray, *, steps: int, drag_moves
             shows.append((time.time() * 1000, s.explorer.state.t, kw.get("final", True)))
 
         s._show = logged
-        with s.lock:
-            c = s.explorer.state.corners.copy()
-            c[0], c[1] = a, b
-            s.explorer.state = replace(s.explorer.state, corners=c, t=0.0)
         s.prefetch_track()
         studio.service.prefetch_idle(None)
         s.set_t(0.0)
