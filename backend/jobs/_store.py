@@ -196,11 +196,22 @@ class JobStore:
     @staticmethod
     def _event(
         c: sqlite3.Connection, job_id: str, type_: EventType, payload: dict[str, Any], now: float
-    ) -> None:
-        c.execute(
+    ) -> int:
+        cur = c.execute(
             "INSERT INTO events (job_id, type, payload, time) VALUES (?, ?, ?, ?)",
             (job_id, type_, to_json_text(payload, what=f"{type_} event"), now),
         )
+        return int(cur.lastrowid or 0)
+
+    @staticmethod
+    def _held_stop(c: sqlite3.Connection, job_id: str, worker_id: str, attempt: int) -> int | None:
+        """The fence: the ``stop`` flag of the run while it still holds the job (running under
+        ``worker_id`` and ``attempt``), else ``None``."""
+        row = c.execute(
+            "SELECT stop FROM jobs WHERE id = ? AND state = 'running' AND worker = ? AND attempts = ?",
+            (job_id, worker_id, attempt),
+        ).fetchone()
+        return None if row is None else int(row[0])
 
     def _job(self, row: tuple) -> Job:
         (jid, kind, target, params, state, cpu, progress, result, error, created, started, finished, attempts,
@@ -502,17 +513,10 @@ class JobStore:
     def check_run(self, job_id: str, worker_id: str, attempt: int) -> int:
         """The ``stop`` flag of a run (0 none, 1 cancel, 2 preempt); :class:`LeaseLost` when the
         job is no longer running under this worker and attempt."""
-        row = (
-            self._conn()
-            .execute(
-                "SELECT stop FROM jobs WHERE id = ? AND state = 'running' AND worker = ? AND attempts = ?",
-                (job_id, worker_id, attempt),
-            )
-            .fetchone()
-        )
-        if row is None:
+        stop = self._held_stop(self._conn(), job_id, worker_id, attempt)
+        if stop is None:
             raise LeaseLost(f"job {job_id} attempt {attempt} is no longer held by {worker_id}")
-        return int(row[0])
+        return stop
 
     def emit(
         self,
@@ -528,19 +532,14 @@ class JobStore:
             raise ValueError(f"unknown event type {type_!r}")
         now = time.time()
         with self._write() as c:
-            fence = (job_id, worker_id, attempt)
-            held = c.execute(
-                "SELECT 1 FROM jobs WHERE id = ? AND state = 'running' AND worker = ? AND attempts = ?", fence
-            ).fetchone()
-            if held is None:
+            if self._held_stop(c, job_id, worker_id, attempt) is None:
                 raise LeaseLost(f"job {job_id} attempt {attempt} is no longer held by {worker_id}")
             if type_ == "progress":
                 c.execute(
                     "UPDATE jobs SET progress = ? WHERE id = ?",
                     (to_json_text(payload, what="progress"), job_id),
                 )
-            self._event(c, job_id, type_, payload, now)
-            return int(c.execute("SELECT last_insert_rowid()").fetchone()[0])
+            return self._event(c, job_id, type_, payload, now)
 
     def finish(
         self,
@@ -561,14 +560,11 @@ class JobStore:
         result_text = None if result is None else to_json_text(result, what="job result")
         now = time.time()
         with self._write() as c:
-            row = c.execute(
-                "SELECT stop FROM jobs WHERE id = ? AND state = 'running' AND worker = ? AND attempts = ?",
-                (job_id, worker_id, attempt),
-            ).fetchone()
-            if row is None:
+            stop = self._held_stop(c, job_id, worker_id, attempt)
+            if stop is None:
                 return None
             state: JobState = outcome
-            if outcome == "cancelled" and row[0] == STOP_PREEMPT:
+            if outcome == "cancelled" and stop == STOP_PREEMPT:
                 state = "queued"
             c.execute(
                 "UPDATE jobs SET state = ?, result = ?, error = ?, finished_at = ?, lease_until = NULL, "
