@@ -34,7 +34,8 @@ def twin(design: Design, rng: np.random.Generator) -> Design:
     chains = tuple(
         tuple(
             dataclasses.replace(
-                seg, **{n: float(rng.uniform(specs[n].low, specs[n].high)) for n in CROSS_SECTION}
+                seg,
+                **{n: float(rng.uniform(specs[n].low, specs[n].high)) for n in CROSS_SECTION},  # type: ignore[arg-type]
             )
             for seg in chain
         )
@@ -45,12 +46,13 @@ def twin(design: Design, rng: np.random.Generator) -> Design:
 
 def inputs(design: Design) -> dict[str, np.ndarray]:
     """The encoder inputs compared: max-pooled occupancy at 32³ and 64³, fractional at 32³."""
-    out = {}
+    out: dict[str, np.ndarray] = {}
     for r, o in ((32, 3), (64, 2)):
         occ = compile_design(design, resolution=r * o).labels > 0
-        out[f"max-pooled {r}³"] = occ.reshape(r, o, r, o, r, o).any(axis=(1, 3, 5)).astype(np.float32)
+        blocks = occ.reshape(r, o, r, o, r, o)
+        out[f"max-pooled {r}³"] = np.asarray(blocks.any(axis=(1, 3, 5)), dtype=np.float32)
         if r == 32:
-            out["fractional 32³"] = occ.reshape(r, o, r, o, r, o).mean(axis=(1, 3, 5), dtype=np.float32)
+            out["fractional 32³"] = np.asarray(blocks.mean(axis=(1, 3, 5)), dtype=np.float32)
     return out
 
 
@@ -64,7 +66,9 @@ def main() -> None:
         z_probe(args.n_z, args.seed)
     rng = np.random.default_rng([args.seed, 1])
     t0 = time.perf_counter()
-    true_v, true_dv, seen = [], [], {}
+    true_v: list[float] = []
+    true_dv: list[float] = []
+    seen: dict[str, dict[str, list]] = {}
     for d in sample_designs(args.n, seed=args.seed):
         e = twin(d, rng)
         a, b = inputs(d), inputs(e)
@@ -89,6 +93,19 @@ def main() -> None:
         )
 
 
+def geometry(designs: list[Design]) -> dict[str, np.ndarray]:
+    """The geometry the z probe reads, one value per design."""
+    seg = [[s for c in d.appendages for s in c] for d in designs]
+    return {
+        "body volume (128³)": np.array([compile_design(d, resolution=128).volume_m3 for d in designs]),
+        "mean segment width": np.array([np.mean([s.width_m for s in ss]) for ss in seg]),
+        "mean segment depth": np.array([np.mean([s.depth_m for s in ss]) for ss in seg]),
+        "mean segment taper": np.array([np.mean([s.taper for s in ss]) for ss in seg]),
+        "mean segment length": np.array([np.mean([s.length_m for s in ss]) for ss in seg]),
+        "hub radius": np.array([d.hub.radius_m for d in designs]),
+    }
+
+
 def z_probe(n: int, seed: int) -> None:
     """Ridge probes from the shipped model's genomes z to geometry (held-out R²), beside the
     decoded body's agreement: does z hold the geometry the decoder does not write?"""
@@ -99,24 +116,8 @@ def z_probe(n: int, seed: int) -> None:
     t0 = time.perf_counter()
     z = model.encode(designs).astype(np.float64)
     dec = model.decode(z[n // 2 :], geometric_masking=True)
-    seg = [[s for c in d.appendages for s in c] for d in designs]
-    targets = {
-        "body volume (128³)": np.array([compile_design(d, resolution=128).volume_m3 for d in designs]),
-        "mean segment width": np.array([np.mean([s.width_m for s in ss]) for ss in seg]),
-        "mean segment depth": np.array([np.mean([s.depth_m for s in ss]) for ss in seg]),
-        "mean segment taper": np.array([np.mean([s.taper for s in ss]) for ss in seg]),
-        "mean segment length": np.array([np.mean([s.length_m for s in ss]) for ss in seg]),
-        "hub radius": np.array([d.hub.radius_m for d in designs]),
-    }
-    dseg = [[s for c in d.appendages for s in c] for d in dec]
-    decoded = {
-        "body volume (128³)": np.array([compile_design(d, resolution=128).volume_m3 for d in dec]),
-        "mean segment width": np.array([np.mean([s.width_m for s in ss]) for ss in dseg]),
-        "mean segment depth": np.array([np.mean([s.depth_m for s in ss]) for ss in dseg]),
-        "mean segment taper": np.array([np.mean([s.taper for s in ss]) for ss in dseg]),
-        "mean segment length": np.array([np.mean([s.length_m for s in ss]) for ss in dseg]),
-        "hub radius": np.array([d.hub.radius_m for d in dec]),
-    }
+    targets = geometry(designs)
+    decoded = geometry(dec)
     tr, te = slice(0, n // 2), slice(n // 2, n)
     x = np.c_[z, np.ones(n)]
     print(f"\nz probe: {n} designs ({n // 2} fit, {n // 2} held out), {time.perf_counter() - t0:.0f} s")
