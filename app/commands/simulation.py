@@ -10,6 +10,8 @@ from app._errors import CliError
 from app._io import load_design, write_json
 
 TIER_CHOICES = ("screen", "quick", "full")
+FITNESS_UNITS = {"rotate": "rad/s", "pick": "s held"}
+"""Unit of each task's fitness, for printing."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +51,7 @@ def _fitness(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    unit = {"rotate": "rad/s", "pick": "s held"}.get(res.task, "")
+    unit = FITNESS_UNITS.get(res.task, "")
     verdict = (
         "done" if res.stage == "done" else f"rejected at {res.stage} (stage score {res.stage_score:.2f})"
     )

@@ -4,13 +4,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from app._args import add_design_source, positive_int, task_name
 from app._errors import CliError
-from app._io import load_design
+from app._io import load_design, write_json
+from app.commands.simulation import FITNESS_UNITS
 
 PRESET_NAMES = ("quick", "full")
 
@@ -69,7 +69,6 @@ def _train(args: argparse.Namespace) -> int:
     print(f"preparing the design on {args.task} (kit, neutral pose, settling)...", file=sys.stderr)
     setup = prepare(design, task, seed=args.seed)
     if isinstance(setup, Rejection):
-        args.out.mkdir(parents=True, exist_ok=True)
         result = {
             "fitness": setup.fitness,
             "stage": setup.stage,
@@ -77,7 +76,7 @@ def _train(args: argparse.Namespace) -> int:
             "task": args.task,
             "preset": args.preset,
         }
-        (args.out / "fitness.json").write_text(json.dumps(result, indent=2) + "\n")
+        write_json(args.out / "fitness.json", result)
         print(f"rejected at stage {setup.stage}: fitness {setup.fitness:g} ({setup.reason})")
         return 0
 
@@ -113,7 +112,7 @@ def _train(args: argparse.Namespace) -> int:
     finally:
         for b in bars.values():
             b.close()
-    unit = {"rotate": "rad/s", "pick": "s held"}.get(args.task, "")
+    unit = FITNESS_UNITS.get(args.task, "")
     terms = ", ".join(f"{k} {v:+.3g}" for k, v in res.terms.items())
     print(
         f"fitness {res.fitness:.4g} {unit} ({args.task}, preset {args.preset}, {res.iterations} iterations, "

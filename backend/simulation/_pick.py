@@ -172,8 +172,9 @@ class Pick(Task):
         h = p[:, 2] - ts["p0"][:, 2]
         r = np.linalg.norm(p[:, :2] - ts["p0"][:, :2], axis=1)
         d_tip = state.tip_distances(lay)
-        f_tip = np.clip(state.tip_forces(lay), 0.0, c.touch_force_n)
-        n_touch = (state.tip_forces(lay) > 0).sum(axis=1)
+        forces = state.tip_forces(lay)
+        f_tip = np.clip(forces, 0.0, c.touch_force_n)
+        n_touch = (forces > 0).sum(axis=1)
         v = np.linalg.norm(state.object_linvel(lay), axis=1)
         w = np.linalg.norm(state.object_angvel(lay), axis=1)
         held = self._held(lay, state, ts)
