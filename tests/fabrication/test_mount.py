@@ -74,9 +74,9 @@ def test_short_segment_between_two_servos_is_a_hardware_clash():
     short = arm_design([segment(length_m=0.03), segment()])
     mounts = plan_mounts(compile_design(short, resolution=64))
     codes = {r.code for r in mounts[1].reasons}
-    assert codes & {"hardware_clash", "cable_no_room", "frame_not_backed", "servo_not_enclosed"}
-    clash = [r for r in mounts[1].reasons if r.code == "hardware_clash"]
-    for r in clash:
+    assert mounts[0].fits and not mounts[1].fits
+    assert codes and codes <= {"hardware_clash", "cable_no_room", "frame_not_backed", "servo_not_enclosed"}
+    for r in mounts[1].reasons:
         assert r.parts[0] == "a0_s1" and "a0_s0" in r.message
     # 6 cm leaves room for both servos in line and the cable slot between them.
     ok = plan_mounts(compile_design(arm_design([segment(), segment()]), resolution=64))
