@@ -72,8 +72,8 @@ def connectivity_reasons(
         counts = np.bincount(on_root if on_root.size else ids.ravel(), minlength=n + 1)
         counts[0] = 0
         main = int(counts.argmax())
-        away = np.unique(labels[(ids != main) & (ids > 0)])
-        names = tuple(p.name for p in parts if p.part_id in set(away.tolist()))
+        away = set(np.unique(labels[(ids != main) & (ids > 0)]).tolist())
+        names = tuple(p.name for p in parts if p.part_id in away)
         reasons.append(
             Reason(
                 "body_disconnected",
