@@ -138,7 +138,10 @@ def test_writes_of_a_run_that_lost_its_job_are_refused(store):
         with pytest.raises(LeaseLost):
             call()
     assert store.finish(job.id, w1, 1, "done", result={"stale": True}) is None
-    assert store.emit(job.id, w2, 2, "log", {"line": "fresh"}) > 0
+    fresh_id = store.emit(job.id, w2, 2, "log", {"line": "fresh"})
+    assert fresh_id == store.last_event_id()  # the id of the event just written
+    logs = [(e.id, e.payload) for e in store.events(job.id) if e.type == "log"]
+    assert logs == [(fresh_id, {"line": "fresh"})]  # the stale line was never written
     assert store.finish(job.id, w2, 2, "done", result={"fresh": True}) == "done"
     assert store.get(job.id).result == {"fresh": True}
 
