@@ -66,10 +66,12 @@ def test_rollout_view_moves_each_body_through_the_recording():
         assert view.shown_frame == rec.num_frames - 1
         np.testing.assert_allclose(view._frames[1].wxyz, rec.body_quat[-1, 1], atol=1e-12)
         np.testing.assert_allclose(view._frames[1].position, [0.0, 0.0, 0.1])
+        view.set_frame(rec, 1)
         stopped = threading.Event()
         stopped.set()
         view.play(rec, stop=stopped, atomic=server.atomic)  # a stopped play moves nothing
-        assert view.shown_frame == rec.num_frames - 1
+        assert view.shown_frame == 1
+        np.testing.assert_allclose(view._frames[1].wxyz, rec.body_quat[1, 1], atol=1e-12)
         view.clear()
         assert view.bodies == () and view.shown_frame == -1
     finally:
