@@ -140,8 +140,7 @@ def _show(args: argparse.Namespace) -> int:
         print(f"  error    {job.error}")
     print(f"  run dir  {job.run_dir}")
     if args.events > 0:
-        evs = store.events(job_id=job.id, limit=100_000)[-args.events :]
-        for ev in evs:
+        for ev in store.last_events(job.id, args.events):
             payload = (
                 ev.payload.get("line", "").rstrip().splitlines()[-1:] if ev.type == "log" else ev.payload
             )

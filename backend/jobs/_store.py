@@ -393,6 +393,15 @@ class JobStore:
             )
         return [JobEvent(id=i, job_id=j, type=t, payload=json.loads(p), time=tm) for i, j, t, p, tm in rows]
 
+    def last_events(self, job_id: str, n: int) -> builtins.list[JobEvent]:
+        """The newest ``n`` events of job ``job_id`` (at most :data:`MAX_EVENT_BATCH`), in id order."""
+        rows = self._conn().execute(
+            "SELECT id, job_id, type, payload, time FROM events WHERE job_id = ? ORDER BY id DESC LIMIT ?",
+            (check_job_id(job_id), max(0, min(int(n), MAX_EVENT_BATCH))),
+        )
+        evs = [JobEvent(id=i, job_id=j, type=t, payload=json.loads(p), time=tm) for i, j, t, p, tm in rows]
+        return evs[::-1]
+
     def wait_events(
         self, after_id: int = 0, timeout_s: float = 15.0, *, job_id: str | None = None, limit: int = 1000
     ) -> builtins.list[JobEvent]:

@@ -146,6 +146,16 @@ def test_writes_of_a_run_that_lost_its_job_are_refused(store):
     assert store.get(job.id).result == {"fresh": True}
 
 
+def test_last_events_are_the_newest_of_one_job_in_order(store):
+    job, other = store.submit("test.echo"), store.submit("test.echo")
+    w = _claim(store).worker
+    for i in range(5):
+        store.emit(job.id, w, 1, "log", {"line": str(i)})
+    assert [e.payload for e in store.last_events(job.id, 3)] == [{"line": "2"}, {"line": "3"}, {"line": "4"}]
+    assert store.last_events(job.id, 100) == store.events(job.id)
+    assert store.last_events(other.id, 0) == []
+
+
 def test_recover_requeues_jobs_of_a_dead_process_and_cancels_those_with_a_pending_cancel(store):
     import socket
     import subprocess
