@@ -159,13 +159,12 @@ def robot_spec(
     meshes: dict,
     *,
     stl_files: dict[str, bytes],
-    hulls: dict[str, list[np.ndarray]] | None = None,
 ):
     """The robot as a ``mujoco.MjSpec`` (its root a child of the world body, unmounted).
 
     ``meshes``: carved ``trimesh.Trimesh`` per link (metres, world); ``stl_files``: the
-    visual STL bytes by file name (``root.stl``); ``hulls``: collision pieces per link
-    (world frame, :func:`convex_pieces` when not given).
+    visual STL bytes by file name (``root.stl``); collision pieces per link come from
+    :func:`convex_pieces`.
     """
     import mujoco
 
@@ -212,8 +211,7 @@ def robot_spec(
             pos=(-ln.origin_m).tolist(),
         )
         cap = MAX_PIECES["root" if j is None else "segment"]
-        pieces = hulls[ln.name] if hulls is not None else convex_pieces(meshes[ln.name], cap)
-        for i, pts in enumerate(pieces):
+        for i, pts in enumerate(convex_pieces(meshes[ln.name], cap)):
             name = f"{ln.name}_hull{i}"
             spec.add_mesh(name=name, uservert=(pts - ln.origin_m).ravel().tolist())
             b.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, group=3, rgba=[0.6, 0.6, 0.9, 0.4])
@@ -257,9 +255,6 @@ def mjcf_xml(
     meshes: dict,
     *,
     stl_files: dict[str, bytes],
-    pieces_per_link: dict[str, int] | None = None,
 ) -> str:
-    """The MJCF document of :func:`robot_spec`. ``pieces_per_link`` is accepted for old
-    callers and not used: the pieces now follow the printed surface (:func:`convex_pieces`)."""
-    del pieces_per_link
+    """The MJCF document of :func:`robot_spec`."""
     return robot_spec(robot, links, joints, meshes, stl_files=stl_files).to_xml()
