@@ -88,12 +88,15 @@ def open_store(job: Job) -> EvaluationStore:
     return EvaluationStore(run_dir(job) / STORE_FILE)
 
 
-def summary(store: JobStore, job: Job) -> RunSummary:
-    cfg = job.params["config"]
+def _read(job: Job) -> tuple[list[GenerationStats], Evaluation | None, int]:
+    """One read of the run's store: its generation stats, best evaluation and count."""
     with open_store(job) as ev:
-        gens = ev.generations()
         best = ev.best(1)
-        n = ev.count()
+        return ev.generations(), best[0] if best else None, ev.count()
+
+
+def _summary(job: Job, gens: list[GenerationStats], best: Evaluation | None, n: int) -> RunSummary:
+    cfg = job.params["config"]
     return RunSummary(
         id=job.id,
         state=job.state,
@@ -102,10 +105,14 @@ def summary(store: JobStore, job: Job) -> RunSummary:
         generations=cfg["generations"],
         generations_done=len(gens),
         evaluations=n,
-        best_fitness=best[0].fitness if best else None,
+        best_fitness=None if best is None else best.fitness,
         run_dir=str(run_dir(job)),
         created_at=job.created_at,
     )
+
+
+def summary(store: JobStore, job: Job) -> RunSummary:
+    return _summary(job, *_read(job))
 
 
 def list_runs(store: JobStore, *, limit: int | None = None) -> list[RunSummary]:
@@ -131,18 +138,12 @@ def evaluations(
 
 def details(store: JobStore, job: Job) -> dict[str, Any]:
     """Config, state, per-generation stats and the best design and genome so far."""
-    s = summary(store, job)
-    with open_store(job) as ev:
-        best = ev.best(1)
-        gens = ev.generations()
-        n = ev.count()
-    b = best[0] if best else None
+    gens, b, n = _read(job)
     return {
-        **s.to_dict(),
+        **_summary(job, gens, b, n).to_dict(),
         "config": job.params["config"],
         "error": job.error,
         "progress": None if job.progress is None else job.progress.to_dict(),
-        "evaluations": n,
         "generation_stats": [g.to_dict() for g in gens],
         "best": None
         if b is None
