@@ -211,21 +211,9 @@ class JobMsg(_Message):
 
     @classmethod
     def of(cls, job: Job) -> JobMsg:
-        return cls(
-            id=job.id,
-            kind=job.kind,
-            state=job.state,
-            progress=job.progress,
-            params=job.params,
-            result=job.result,
-            error=job.error,
-            created_at=job.created_at,
-            started_at=job.started_at,
-            finished_at=job.finished_at,
-            attempts=job.attempts,
-            cancel_requested=job.cancel_requested,
-            events_url=f"/api/jobs/{job.id}/events",
-        )
+        # Every field but events_url is the Job's own, read by name (no field-by-field copy).
+        fields = {name: getattr(job, name) for name in cls.model_fields if name != "events_url"}
+        return cls(**fields, events_url=f"/api/jobs/{job.id}/events")
 
 
 class JobListResponse(_Message):

@@ -67,13 +67,18 @@ def _events(client: TestClient, job_id: str, *, last: int | None = None, stop_af
 
 
 def test_a_kit_build_is_a_job(served):
-    client, _, builder = served
+    client, service, builder = served
     r = client.post("/api/kits", json={"design": TWO.to_dict()})
     assert r.status_code == 202
     job_id = r.json()["id"]
     job = _wait(client, job_id)
     assert job["kind"] == "kit.build" and job["state"] == "done" and job["attempts"] == 1
     assert job["result"]["rejected"] is False and job["result"]["zip"] == "kit.zip"
+    # The job message is the store's Job, less its server-side fields, plus its events URL.
+    stored = service.job(job_id).to_dict()
+    for server_side in ("cpu", "worker", "run_dir"):
+        del stored[server_side]
+    assert job == {**stored, "events_url": f"/api/jobs/{job_id}/events"}
     kit = client.get(f"/api/kits/{job_id}").json()
     assert kit["state"] == "done" and kit["zip_url"] == f"/api/kits/{job_id}/zip"
     z = client.get(kit["zip_url"])
