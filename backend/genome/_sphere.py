@@ -38,11 +38,17 @@ def _as_rows(z: np.ndarray | list, dim: int, name: str) -> tuple[np.ndarray, boo
     return a, single
 
 
-def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
-    """Finite rows (N, D) → unit rows (N, D); scaling by the largest magnitude first."""
+def _peaks(a: np.ndarray, name: str) -> np.ndarray:
+    """Largest magnitude of each row (N, 1); raises ``ValueError`` for a zero row."""
     peak = np.abs(a).max(axis=1, keepdims=True) if a.size else np.ones((len(a), 1))
     if (peak == 0).any():
         raise ValueError(f"{name} is the zero vector (it has no direction on the sphere)")
+    return peak
+
+
+def _unit_rows(a: np.ndarray, name: str) -> np.ndarray:
+    """Finite rows (N, D) → unit rows (N, D); scaling by the largest magnitude first."""
+    peak = _peaks(a, name)
     s = a / peak  # entries in [-1, 1], at least one of magnitude 1: the norm is in [1, sqrt(D)]
     return s / np.linalg.norm(s, axis=1, keepdims=True)
 
@@ -55,8 +61,7 @@ def check_genomes(z: np.ndarray | list, *, dim: int = LATENT_DIM, name: str = "g
     and ``vae`` ablations); :func:`project_to_sphere` puts them on S³¹.
     """
     a, _ = _as_rows(z, dim, name)
-    if a.size and (np.abs(a).max(axis=1) == 0).any():
-        raise ValueError(f"{name} is the zero vector (it has no direction on the sphere)")
+    _peaks(a, name)
     return a
 
 
