@@ -93,8 +93,8 @@ def get_evaluations(
 ) -> dict[str, Any]:
     """A page of evaluations (``order=fitness``: best first, e.g. one generation ranked)."""
     job = _job(jobs, run_id)
-    page = runs.evaluations(job, generation=generation, offset=offset, limit=limit, order=order)
     with runs.open_store(job) as ev:
+        page = ev.evaluations(generation=generation, offset=offset, limit=limit, order=order)
         total = ev.count(generation=generation)
     return {"total": total, "offset": offset, "evaluations": [e.to_dict() for e in page]}
 
