@@ -110,9 +110,14 @@ def body_pieces(carved: dict[str, object], mounts: list[JointMount]) -> dict[str
     return out
 
 
+def unite(pieces: dict[str, list[tuple[str, object]]]) -> dict[str, object]:
+    """Part name → the union of its pieces (from ``body_pieces``)."""
+    return {name: _union([man for _, man in ps]) for name, ps in pieces.items()}
+
+
 def build_bodies(carved: dict[str, object], mounts: list[JointMount]) -> dict[str, object]:
     """Part name → its carved Manifold united with the hardware fixed to it."""
-    return {name: _union([man for _, man in pieces]) for name, pieces in body_pieces(carved, mounts).items()}
+    return unite(body_pieces(carved, mounts))
 
 
 def _culprits(a: list[tuple[str, object]], b: list[tuple[str, object]]) -> tuple[str, str, float]:

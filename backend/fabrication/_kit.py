@@ -32,13 +32,13 @@ from backend.compiler import FIT_RESOLUTION, CompiledDesign, Reason, compile_des
 from backend.design import Design
 from backend.fabrication._assembly import (
     body_pieces,
-    build_bodies,
     hardware_boxes,
     insert_walls,
     rest_overlaps,
     screw_access,
     subtree,
     sweep_limits,
+    unite,
 )
 from backend.fabrication._bom import Bom, bill_of_materials
 from backend.fabrication._cable import CableRoute, cable_reasons, channel_tools, plan_routes
@@ -447,7 +447,7 @@ def build_kit(
         )
 
     pieces_by_body = body_pieces(carved_man, mounts)
-    bodies = build_bodies(carved_man, mounts)
+    bodies = unite(pieces_by_body)
     record(
         "rest_overlap",
         rest_overlaps(bodies, pieces_by_body),
