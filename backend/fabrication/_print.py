@@ -112,9 +112,8 @@ def lay_flat(name: str, mesh: trimesh.Trimesh, config: PrintConfig | None = None
         if len(poses)
         else np.eye(4)
     )
-    v = trimesh.transform_points(np.asarray(mesh.vertices), T)
-    hull2 = v[:, :2]
-    T2, extents = trimesh.bounds.oriented_bounds_2D(hull2)
+    v = trimesh.transform_points(verts, T)
+    T2, extents = trimesh.bounds.oriented_bounds_2D(v[:, :2])
     R = np.eye(4)
     R[:2, :2], R[:2, 3] = T2[:2, :2], T2[:2, 2]
     if np.linalg.det(R[:2, :2]) < 0:  # a mirror would print the mirrored part: flip x back
@@ -122,23 +121,21 @@ def lay_flat(name: str, mesh: trimesh.Trimesh, config: PrintConfig | None = None
     if extents[1] > extents[0]:
         R = _turn_z(np.pi / 2) @ R
     T = R @ T
-    v = trimesh.transform_points(np.asarray(mesh.vertices), T)
+    v = trimesh.transform_points(verts, T)
     shift = np.eye(4)
     shift[:3, 3] = -v.min(axis=0)
     T = shift @ T
     v = v - v.min(axis=0)
     size = v.max(axis=0)
     fits = bool(np.all(size <= np.asarray(cfg.bed_m) + 1e-9))
-    faces = np.asarray(mesh.faces)
     n = np.asarray(mesh.face_normals) @ T[:3, :3].T
-    tri = v[faces]
+    tri = v[faces_i]
     z = tri[:, :, 2].mean(axis=1)
     down = n[:, 2] < -np.sin(np.deg2rad(cfg.overhang_deg))
     need = down & (tri[:, :, 2].min(axis=1) > cfg.first_layer_m)
-    area = np.asarray(mesh.area_faces)
-    proj = area * np.abs(n[:, 2])
+    proj = areas * np.abs(n[:, 2])
     overhang = float(proj[need].sum())
-    first = float(area[tri[:, :, 2].max(axis=1) < cfg.first_layer_m].sum())
+    first = float(areas[tri[:, :, 2].max(axis=1) < cfg.first_layer_m].sum())
     support_m3 = float((proj[need] * z[need]).sum()) * cfg.support_density
     return PrintLayout(
         name,
