@@ -17,7 +17,7 @@ import io
 import math
 from dataclasses import dataclass
 
-from backend.fabrication._hardware import SERVO_CURRENT_A, SUPPLY_MARGIN
+from backend.fabrication._hardware import INSERTS_PER_ACTUATOR, SERVO_CURRENT_A, SUPPLY_MARGIN
 
 SUPPLY_A = 20.0
 """Rating of one 5 V supply unit in the BOM."""
@@ -98,7 +98,7 @@ def bill_of_materials(
     if n_radial < 0 or n_lateral < 0 or pla_g < 0 or support_g < 0:
         raise ValueError("joint counts and PLA grams must be ≥ 0")
     n = n_radial + n_lateral
-    inserts = 12 * n if n_inserts is None else n_inserts
+    inserts = INSERTS_PER_ACTUATOR * n if n_inserts is None else n_inserts
     qty = {
         "XL330-M288-T Actuator": n,
         "FPX330-H101 Hinge Frame with Idler": n,

@@ -546,11 +546,6 @@ def insert_sites(T_world_servo: np.ndarray, mount: str) -> tuple[np.ndarray, np.
     return np.array([s.mouth_m for s in held]), np.array([s.direction for s in held])
 
 
-def inserts_per_joint(mount: str) -> int:
-    """Inserts one joint uses: its frame's and the H101's six."""
-    return len(frame_screws(np.eye(4), mount)) + 6
-
-
 def frame_mass_kg(mount: str) -> float:
     """Mass of the parent-side frame of ``mount``."""
     return S102_MASS_KG if mount == "radial" else S101_MASS_KG
