@@ -37,6 +37,16 @@ def task_name(text: str) -> str:
     return text
 
 
+def add_store_option(parser: argparse.ArgumentParser) -> None:
+    """``--store``: the job store file every command that queues or reads jobs takes."""
+    parser.add_argument(
+        "--store",
+        type=Path,
+        default=None,
+        help="job store file (default: $MORPHO_HOME/jobs.sqlite, else runs/jobs.sqlite)",
+    )
+
+
 def add_design_source(parser: argparse.ArgumentParser) -> None:
     """The positional design file and ``--index`` that :func:`app._io.load_design` reads."""
     parser.add_argument("design", type=Path, help="design .json, or a .jsonl with --index")

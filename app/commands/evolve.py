@@ -15,10 +15,8 @@ import json
 import sys
 from pathlib import Path
 
-from app._args import positive_int
+from app._args import add_store_option, positive_int
 from app._errors import CliError
-
-_STORE_HELP = "job store file (default: $MORPHO_HOME/jobs.sqlite, else runs/jobs.sqlite)"
 
 
 def _non_negative_int(text: str) -> int:
@@ -56,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--processes", type=positive_int, default=2, help="local worker processes (default 2)")
     e.add_argument("--ray-address", default=None, help="Ray cluster address (default: a local Ray)")
     e.add_argument("--out", type=Path, required=True, help="run directory (new)")
-    e.add_argument("--store", type=Path, default=None, help=_STORE_HELP)
+    add_store_option(e)
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.set_defaults(func=_evolve)
 
@@ -90,7 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ob.add_argument("--processes", type=positive_int, default=2)
     ob.set_defaults(func=_objectives)
     for p in (ls, show, res, can, ex):
-        p.add_argument("--store", type=Path, default=None, help=_STORE_HELP)
+        add_store_option(p)
 
 
 def _store(path: Path | None):

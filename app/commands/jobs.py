@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from app._args import positive_int
+from app._args import add_store_option, positive_int
 from app._errors import CliError
 
 if TYPE_CHECKING:
@@ -22,7 +22,6 @@ if TYPE_CHECKING:
 def register(sub: argparse._SubParsersAction) -> None:
     from backend.jobs import EXECUTORS, JOB_STATES
 
-    store_help = "job store file (default: $MORPHO_HOME/jobs.sqlite, else runs/jobs.sqlite)"
     j = sub.add_parser("jobs", help="list, show, cancel or retry jobs of the job store")
     jsub = j.add_subparsers(dest="jobs_command", required=True, parser_class=type(j))
     ls = jsub.add_parser("list", help="jobs, newest first")
@@ -46,10 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         p.add_argument("id", help="job id (32 hex digits)")
         p.set_defaults(func=fn)
     for p in (ls, show, *[jsub.choices[n] for n in ("cancel", "retry")]):
-        p.add_argument("--store", type=Path, default=None, help=store_help)
+        add_store_option(p)
 
     w = sub.add_parser("worker", help="run queued jobs until Ctrl-C or SIGTERM (running jobs resume later)")
-    w.add_argument("--store", type=Path, default=None, help=store_help)
+    add_store_option(w)
     w.add_argument("--executor", choices=sorted(EXECUTORS), default="process", help="where CPU jobs run")
     w.add_argument(
         "--max-cpu-jobs",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from app._args import add_store_option
 from app._errors import CliError
 from app.launcher import TOKEN_ENV, LaunchConfig, LaunchError, serve
 
@@ -21,9 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--model", default=None, help="genome checkpoint to load (default: the shipped model in models/)"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the studio's random genomes and samples")
-    p.add_argument(
-        "--jobs", default=None, help="job store (default $MORPHO_HOME/jobs.sqlite, else runs/jobs.sqlite)"
-    )
+    add_store_option(p)
     p.add_argument(
         "--no-worker",
         dest="worker",
@@ -42,7 +41,7 @@ def launch_config(args: argparse.Namespace) -> LaunchConfig:
         token=args.token or os.environ.get(TOKEN_ENV) or None,
         model=args.model,
         seed=args.seed,
-        jobs=args.jobs,
+        jobs=str(args.store) if args.store is not None else None,
         worker=args.worker,
     )
 

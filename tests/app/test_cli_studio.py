@@ -55,7 +55,7 @@ def test_the_studio_runs_a_worker_unless_told_not_to():
 
     cfg = launch_config(build_parser().parse_args(["studio"]))
     assert (cfg.worker, cfg.jobs) == (True, None)
-    cfg = launch_config(build_parser().parse_args(["studio", "--no-worker", "--jobs", "x/jobs.sqlite"]))
+    cfg = launch_config(build_parser().parse_args(["studio", "--no-worker", "--store", "x/jobs.sqlite"]))
     assert (cfg.worker, cfg.jobs) == (False, "x/jobs.sqlite")
 
 
