@@ -250,7 +250,7 @@ def _show(args: argparse.Namespace) -> int:
     from backend.evolution._runs import details
 
     store, job = _find(args)
-    d = details(store, job)
+    d = details(job)
     if args.json:
         print(json.dumps(d, indent=2))
         return 0

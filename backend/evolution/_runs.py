@@ -111,13 +111,13 @@ def _summary(job: Job, gens: list[GenerationStats], best: Evaluation | None, n: 
     )
 
 
-def summary(store: JobStore, job: Job) -> RunSummary:
+def summary(job: Job) -> RunSummary:
     return _summary(job, *_read(job))
 
 
 def list_runs(store: JobStore, *, limit: int | None = None) -> list[RunSummary]:
     """Every evolution run in ``store``, newest first."""
-    return [summary(store, j) for j in store.list(kind=JOB_KIND, limit=limit)]
+    return [summary(j) for j in store.list(kind=JOB_KIND, limit=limit)]
 
 
 def generation_stats(job: Job) -> list[GenerationStats]:
@@ -136,7 +136,7 @@ def evaluations(
         return ev.evaluations(generation=generation, offset=offset, limit=limit, order=order)
 
 
-def details(store: JobStore, job: Job) -> dict[str, Any]:
+def details(job: Job) -> dict[str, Any]:
     """Config, state, per-generation stats and the best design and genome so far."""
     gens, b, n = _read(job)
     return {

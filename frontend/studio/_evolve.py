@@ -438,7 +438,7 @@ class EvolvePanel:
         views = {}
         for job in self.jobs.list(kind="evolution.run", limit=50):
             try:
-                views[job.id] = RunView(job, runs.summary(self.jobs, job).to_dict(), [])
+                views[job.id] = RunView(job, runs.summary(job).to_dict(), [])
             except (OSError, ValueError, KeyError):
                 continue  # a run being set up or deleted right now
         with self.lock:

@@ -52,7 +52,7 @@ def test_two_runs_share_the_cap_and_cancel_leaves_the_other(tmp_path, cheap_obje
     alone.run(ThreadExecutor(1))
     with runs.open_store(store.get(b.id)) as ev:
         assert [e.result_key() for e in ev.iter_all()] == [e.result_key() for e in alone.store.iter_all()]
-    assert runs.summary(store, store.get(a.id)).generations_done < 40
+    assert runs.summary(store.get(a.id)).generations_done < 40
     # A cancelled run resumes from its checkpoint.
     runs.resume(store, store.get(a.id))
     assert store.get(a.id).state == "queued"

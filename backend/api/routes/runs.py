@@ -66,7 +66,7 @@ def launch_run(req: RunRequest, jobs: JobsDep) -> dict[str, Any]:
         job = runs.launch(jobs, RunConfig(**req.model_dump()))
     except ConfigError as exc:
         raise HTTPException(422, str(exc)) from None
-    return runs.details(jobs, job)
+    return runs.details(job)
 
 
 @router.get("")
@@ -79,7 +79,7 @@ def list_runs(jobs: JobsDep, limit: Annotated[int, Query(ge=1, le=1000)] = 100) 
 def get_run(run_id: str, jobs: JobsDep) -> dict[str, Any]:
     """Config, state, per-generation best/mean/median/best-so-far and stage shares, and the
     best design and genome so far."""
-    return runs.details(jobs, _job(jobs, run_id))
+    return runs.details(_job(jobs, run_id))
 
 
 @router.get("/{run_id}/evaluations")
@@ -103,7 +103,7 @@ def get_evaluations(
 def cancel_run(run_id: str, jobs: JobsDep) -> dict[str, Any]:
     """Cancel (queued: at once; running: after its current evaluation; 409 if finished)."""
     job = runs.cancel(jobs, _job(jobs, run_id))
-    return runs.details(jobs, job)
+    return runs.details(job)
 
 
 @router.post("/{run_id}/resume")
@@ -112,7 +112,7 @@ def resume_run(run_id: str, jobs: JobsDep) -> dict[str, Any]:
     job = _job(jobs, run_id)
     if job.state == "done":
         raise HTTPException(409, f"run {job.id} is already done")
-    return runs.details(jobs, runs.resume(jobs, job))
+    return runs.details(runs.resume(jobs, job))
 
 
 @router.get(
