@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from backend.compiler import Reason
+from backend.fabrication._carve import connector_point
 from backend.fabrication._hardware import (
     CABLE_CHANNEL_D_M,
     CABLE_LENGTH_M,
@@ -38,8 +39,6 @@ from backend.fabrication._hardware import (
     COLLISION_TOL_M3,
     CONNECTOR_SIZE_M,
     MM,
-    SERVO_HORN_FROM_TOP_M,
-    SERVO_SIZE_M,
     Box,
 )
 from backend.fabrication._mount import CABLE_LEGS, JointMount, cable_exit_start, cable_slots, first_clash
@@ -86,7 +85,7 @@ def plan_routes(jm: JointMount, parent: PartField, avoid: list[Box]) -> list[Cab
     the parent's surface, and for a servo in the root one more to the hub exit. ``avoid``:
     the hardware and insert walls in the parent that a surface channel must keep clear of."""
     T = jm.T_world_servo
-    conn = T[:3, :3] @ np.array([0.0, SERVO_HORN_FROM_TOP_M - SERVO_SIZE_M[1], 0.0]) + T[:3, 3]
+    conn = connector_point(jm)
     out = []
     if jm.parent == "root":
         start, _ = cable_exit_start(T, "-y")
