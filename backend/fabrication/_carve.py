@@ -93,8 +93,7 @@ def insert_holes(jm: JointMount, side: str) -> list:
     back = CAVITY_CLEARANCE_M + 0.2e-3
     return [
         cylinder(mouth - d * back, d, INSERT_HOLE_DEPTH_M + back, INSERT_HOLE_D_M)
-        for s in jm.screws()
-        if s.side == side and (mouth := s.mouth_m) is not None and (d := s.direction) is not None
+        for mouth, d in jm.inserts(side)
     ]
 
 

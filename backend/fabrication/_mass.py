@@ -75,8 +75,7 @@ def _inserts(jm: JointMount, side: str) -> list[MassProperties]:
     """Point masses of the inserts ``jm`` uses on ``side`` (``parent`` / ``child``)."""
     return [
         MassProperties(INSERT_MASS_KG, mouth + d * INSERT_HOLE_DEPTH_M / 2, np.zeros((3, 3)))
-        for s in jm.screws()
-        if s.side == side and (mouth := s.mouth_m) is not None and (d := s.direction) is not None
+        for mouth, d in jm.inserts(side)
     ]
 
 

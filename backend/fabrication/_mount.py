@@ -156,6 +156,15 @@ class JointMount:
         side); the ``unused`` ones are left out."""
         return used_screws(self.T_world_servo, self.mount, self.unused)
 
+    def inserts(self, side: str) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(mouth, unit direction into the material), world, of each insert the joint uses on
+        ``side`` (``parent`` / ``child``)."""
+        return [
+            (mouth, d)
+            for s in self.screws()
+            if s.side == side and (mouth := s.mouth_m) is not None and (d := s.direction) is not None
+        ]
+
     def parent_hardware(self) -> list[Box]:
         """Solid hardware fixed to the parent: servo case, frame plate, frame screws."""
         heads = [b for s in self.screws() if s.side == "parent" for b in (s.head, s.shaft)]
